@@ -12,7 +12,11 @@ def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[objec
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
     print(f"## {title}")
     for n, row in enumerate(cells):
-        print("| " + " | ".join(c.rjust(w) if n else c.ljust(w) for c, w in zip(row, widths, strict=True)) + " |")
+        print(
+            "| "
+            + " | ".join(c.rjust(w) if n else c.ljust(w) for c, w in zip(row, widths, strict=True))
+            + " |"
+        )
         if n == 0:
             print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
 

@@ -42,8 +42,12 @@ def _to_utm(args: argparse.Namespace) -> int:
     except GeoError as e:
         print(f"altar geo: {e}", file=sys.stderr)
         return 2
-    out = {"zone": p.zone, "hemisphere": p.hemisphere, "easting": p.easting_m,
-           "northing": p.northing_m}
+    out = {
+        "zone": p.zone,
+        "hemisphere": p.hemisphere,
+        "easting": p.easting_m,
+        "northing": p.northing_m,
+    }
     print(json.dumps(out))
     return 0
 

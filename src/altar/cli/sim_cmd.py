@@ -1,0 +1,146 @@
+"""`altar sim`: run a scenario in-process and report the metrics of simulation.md."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from altar.guidance.registry import available_controllers, make_controller
+from altar.sim.metrics import score
+from altar.sim.scenario import Scenario, ScenarioError, builtin_scenario, load_scenario
+from altar.sim.trajectory import Trajectory
+
+DEFAULT_SCENARIO = "seed-route-full"
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "sim",
+        help="simulate a scenario (world + onboard chain in-process) and print its metrics",
+        description=(
+            "Run the world model and the onboard chain in one process. Metrics are computed from "
+            "the TRUE trajectory (simulation.md). Exit 0 when the run happened, whether or not the "
+            "route was reached; 2 for a bad scenario or option."
+        ),
+    )
+    p.add_argument(
+        "--scenario",
+        metavar="FILE",
+        help=f"scenario TOML (default: the embedded {DEFAULT_SCENARIO})",
+    )
+    p.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="guidance law, overriding the scenario's (known: "
+        f"{', '.join(available_controllers())})",
+    )
+    p.add_argument(
+        "--speed-scale",
+        type=float,
+        metavar="X",
+        help="auto-mode cap, fraction (0, 1] of the maximum speeds (overrides the scenario)",
+    )
+    p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--plot", metavar="DIR", help="write path.png, xte.png and finish.png there")
+    p.add_argument(
+        "--score-log",
+        metavar="FILE.csv",
+        help="do not simulate: score an existing trajectory log against the scenario's route",
+    )
+    p.set_defaults(func=run)
+
+
+def _fail(message: str) -> int:
+    print(f"altar sim: {message}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        scenario = (
+            load_scenario(args.scenario) if args.scenario else builtin_scenario(DEFAULT_SCENARIO)
+        )
+    except ScenarioError as e:
+        return _fail(str(e))
+    if args.speed_scale is not None and not 0.0 < args.speed_scale <= 1.0:
+        return _fail(f"--speed-scale {args.speed_scale} is not in (0, 1]")
+    controller = args.controller or scenario.controller
+    try:
+        make_controller(controller)
+    except ValueError as e:
+        key = "--controller" if args.controller else f"{scenario.source}: controller"
+        return _fail(f"{key}: {e}")
+
+    if args.score_log:
+        try:
+            trajectory = Trajectory.read_csv(args.score_log)
+        except (OSError, ValueError) as e:
+            return _fail(str(e))
+        metrics = score(trajectory, scenario.waypoints, scenario.duration_limit_s).metrics
+        _report(args, scenario, controller, metrics)
+        return 0
+
+    from altar.sim.run import simulate  # imported late: `altar --help` stays fast
+
+    result = simulate(scenario, controller, args.speed_scale)
+    scoring = score(result.trajectory, scenario.waypoints, scenario.duration_limit_s)
+    if args.log:
+        try:
+            result.trajectory.write_csv(args.log)
+        except OSError as e:
+            return _fail(f"--log {args.log}: {e.strerror or e}")
+    if args.plot:
+        from altar.sim.plots import write_plots
+
+        write_plots(result, scoring, args.plot)
+    _report(args, scenario, controller, scoring.metrics, result.stop_reason)
+    return 0
+
+
+def _mm(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1000:.0f} mm"
+
+
+def _report(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    controller: str,
+    m: dict[str, Any],
+    stop_reason: object = None,
+) -> None:
+    if args.json:
+        print(json.dumps(m))
+        return
+    scale = args.speed_scale if args.speed_scale is not None else scenario.speed_scale
+    print(f"{scenario.name}: controller {controller}, speed scale {scale:g}")
+    if stop_reason is not None:
+        print(f"  safety stop: {stop_reason!r}")
+    if m["reached"]:
+        print(f"  route reached in {m['route_time_s']:.2f} s")
+    else:
+        print("  route NOT reached")
+    ok = lambda good: "ok" if good else "FAIL"  # noqa: E731
+    xte = m["max_xte_m"]
+    print(
+        f"  r.1 max cross-track {_mm(xte)} (±55 mm: {ok(xte is not None and xte <= 0.055)}),"
+        f" RMS {_mm(m['rms_xte_m'])}, overshoot {_mm(m['max_overshoot_m'])}"
+    )
+    stop = m["stop_error_m"]
+    print(f"  r.2 stop error {_mm(stop)} (≤ 55 mm: {ok(stop is not None and stop <= 0.055)})")
+    print(
+        f"  r.3 wheel reversals {m['wheel_reversals']} ({ok(m['wheel_reversals'] == 0)}),"
+        f" reversing {m['reverse_s']:.2f} s"
+    )
+    for s in m["segments"]:
+        state = "acquired" if s["acquired"] else "not acquired"
+        print(
+            f"    segment {s['segment']}: {state}, max {_mm(s['max_xte_m'])},"
+            f" RMS {_mm(s['rms_xte_m'])}, overshoot {_mm(s['max_overshoot_m'])}"
+        )
+
+
+__all__ = ["DEFAULT_SCENARIO", "Path", "register", "run"]

@@ -1,0 +1,160 @@
+"""The one onboard chain: estimator → controller → limiters → failsafes, at the control rate.
+
+`altar sim` and the robot's Controller node both run this class; only how measurements reach it
+differs. It owns no clock: every call is given the robot's time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from altar.control.failsafe import FailsafeParams, StopReason, check_estimate
+from altar.control.limits import LimiterParams, limit_command
+from altar.estimation.estimator import Estimator
+from altar.estimation.measurements import (
+    Estimate,
+    HeadingMeasurement,
+    OdometryMeasurement,
+    PositionMeasurement,
+)
+from altar.guidance.base import NO_DIAGNOSTICS, Controller, Diagnostics, RouteView
+from altar.planning.route import Route
+
+MODE_AUTO = 1
+MODE_MANUAL = 2
+MODE_CALIBRATION = 3
+
+
+@dataclass(frozen=True, slots=True)
+class ChainParams:
+    limiter: LimiterParams = field(default_factory=LimiterParams)
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    #: Auto-mode cap, fraction of the controller's maximum speeds (0, 1].
+    speed_scale: float = 1.0
+    control_period_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.speed_scale <= 1.0:
+            raise ValueError(f"ChainParams.speed_scale {self.speed_scale!r} is not in (0, 1]")
+        if not self.control_period_s > 0.0:
+            raise ValueError(f"ChainParams.control_period_s {self.control_period_s!r} must be > 0")
+
+
+@dataclass(frozen=True, slots=True)
+class ChainOutput:
+    """One control cycle's result: the limited command and what produced it."""
+
+    t_s: float
+    v_mps: float
+    omega_radps: float
+    mode: int
+    estimate: Estimate
+    diagnostics: Diagnostics
+    #: Index of the active segment, −1 when none.
+    segment_index: int
+    route_active: bool
+    #: Set on the cycle the last waypoint was reached.
+    route_finished: bool = False
+    #: Set on the cycle a failsafe stopped the vehicle.
+    stop_reason: StopReason | None = None
+
+
+class OnboardChain:
+    """Runs the controller in auto; stops on failsafes; never resumes by itself."""
+
+    def __init__(
+        self,
+        controller: Controller,
+        estimator: Estimator,
+        route: Route,
+        params: ChainParams | None = None,
+    ) -> None:
+        self.controller = controller
+        self.estimator = estimator
+        self.route = route
+        self.params = params if params is not None else ChainParams()
+        self.mode = MODE_MANUAL
+        self.safety_stop: StopReason | None = None
+        self.speed_scale = self.params.speed_scale
+        self._auto_since_s: float | None = None
+
+    # Measurements go straight to the estimator.
+    def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
+        self.estimator.on_position(m, t_arrival_s)
+
+    def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None:
+        self.estimator.on_heading(m, t_arrival_s)
+
+    def on_odometry(self, m: OdometryMeasurement, t_arrival_s: float) -> None:
+        self.estimator.on_odometry(m, t_arrival_s)
+
+    def set_mode(self, mode: int) -> None:
+        """Change mode; entering auto clears a safety stop and resumes at the cursor."""
+        if mode not in (MODE_AUTO, MODE_MANUAL, MODE_CALIBRATION):
+            raise ValueError(f"mode {mode!r} is not 1 (auto), 2 (manual) or 3 (calibration)")
+        if mode == MODE_AUTO and self.mode != MODE_AUTO:
+            self.controller.reset()
+            self._auto_since_s = None
+        self.safety_stop = None if mode == MODE_AUTO else self.safety_stop
+        self.mode = mode
+
+    def step(self, t_s: float) -> ChainOutput:
+        est = self.estimator.estimate(t_s)
+        seg = self.route.active_segment()
+        if self.mode != MODE_AUTO or seg is None:
+            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS)
+        if self._auto_since_s is None:
+            self._auto_since_s = t_s
+        # Ages count from entering auto at the latest: a robot switched to auto before its first
+        # fix waits (zero command) for up to the same limits, then stops.
+        in_auto_s = t_s - self._auto_since_s
+        reason = check_estimate(
+            min(est.position_age_s, in_auto_s),
+            min(est.heading_age_s, in_auto_s),
+            self.params.failsafe,
+        )
+        if reason is not None:
+            self.safety_stop = reason
+            self.mode = MODE_MANUAL
+            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS, stop_reason=reason)
+        if est.position_age_s == math.inf or est.heading_age_s == math.inf:
+            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS)
+        view = RouteView(seg, self.route.next_segment(), self.speed_scale)
+        cmd = self.controller.step(t_s, est, view)
+        if cmd.advance:
+            seg = self.route.advance()
+            view = RouteView(seg, self.route.next_segment(), self.speed_scale)
+            cmd = self.controller.step(t_s, est, view)
+        if cmd.finished:
+            # The cursor rests on the last waypoint: added waypoints extend the route from it.
+            self.route.advance()
+            return self._output(t_s, 0.0, 0.0, est, cmd.diagnostics, finished=True)
+        v, w = limit_command(cmd.v_mps, cmd.omega_radps, self.params.limiter)
+        return self._output(t_s, v, w, est, cmd.diagnostics)
+
+    def _output(
+        self,
+        t_s: float,
+        v: float,
+        w: float,
+        est: Estimate,
+        diag: Diagnostics,
+        *,
+        finished: bool = False,
+        stop_reason: StopReason | None = None,
+    ) -> ChainOutput:
+        seg = self.route.active_segment()
+        active = seg is not None and self.mode == MODE_AUTO
+        return ChainOutput(
+            t_s,
+            v,
+            w,
+            self.mode,
+            est,
+            diag,
+            seg.index if seg is not None else -1,
+            active,
+            finished,
+            stop_reason,
+        )

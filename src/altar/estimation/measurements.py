@@ -1,0 +1,63 @@
+"""Measurements the onboard chain receives (local frame, SI units, true speeds)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Position modes (the protocol's Pose status uses the same numbers).
+MODE_AUTONOMOUS = 0
+MODE_DIFFERENTIAL = 1
+MODE_RTK_FLOAT = 2
+MODE_RTK_FIXED = 3
+MODE_NO_FIX = 255
+
+
+@dataclass(frozen=True, slots=True)
+class PositionMeasurement:
+    """A GPS fix of the antenna: time of the fix (s), position (m), ground speed and course."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    speed_mps: float
+    course_rad: float  # CCW from east
+    position_mode: int = MODE_RTK_FIXED
+    satellites: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class HeadingMeasurement:
+    """A compass heading, already calibrated and offset-corrected (rad CCW from east)."""
+
+    t_s: float
+    heading_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class OdometryMeasurement:
+    """Wheel-pair speeds from the base, converted to true units with the configured factor."""
+
+    t_s: float
+    v_left_mps: float
+    v_right_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    """The pose the controller steers by: the point it controls (m), heading, speeds, health."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    v_mps: float
+    omega_radps: float
+    #: Seconds since the last usable position / heading (inf when none yet).
+    position_age_s: float
+    heading_age_s: float
+    position_mode: int = MODE_NO_FIX
+    satellites: int = 0
+
+    @property
+    def has_position(self) -> bool:
+        return self.position_age_s < float("inf")

@@ -1,0 +1,32 @@
+"""Segment geometry of worksheet 5.4 and 6.2: the next angle and the change-segment distance."""
+
+from __future__ import annotations
+
+import math
+
+Point = tuple[float, float]
+
+#: Effective turning radius of 5.4: three times the minimum radius c = 0.34 m (m).
+EFFECTIVE_RADIUS_M = 3 * 0.34
+#: Floor of the change-segment distance: r.1's 55 mm, since zero cannot be guaranteed (5.4) (m).
+MIN_CHANGE_DISTANCE_M = 0.055
+
+
+def next_angle(a: Point, b: Point, c: Point) -> float:
+    """Angle at b between segments a→b and b→c (rad): π = straight on, 0 = turn right back."""
+    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+    turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+    return math.pi - abs(turn)
+
+
+def change_segment_distance(
+    next_angle_rad: float,
+    segment_length_m: float,
+    radius_m: float = EFFECTIVE_RADIUS_M,
+    floor_m: float = MIN_CHANGE_DISTANCE_M,
+) -> float:
+    """x = r / tan(θ_next / 2) (eq. 5.6), floored at r.1's 55 mm and capped at half the segment."""
+    half = math.tan(next_angle_rad / 2.0)
+    x = radius_m / half if half > 1e-12 else math.inf
+    return min(max(x, floor_m), segment_length_m / 2.0)

@@ -1,0 +1,174 @@
+"""The in-process simulation: the world and the onboard chain in one loop, measurements as values.
+
+Dynamics run at 100 Hz; the chain at 20 Hz (every fifth step), fed whatever measurements have
+arrived since the last cycle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from altar.control.chain import MODE_AUTO, ChainOutput, ChainParams, OnboardChain
+from altar.control.failsafe import StopReason
+from altar.estimation.estimator import Estimator
+from altar.estimation.measurements import (
+    HeadingMeasurement,
+    OdometryMeasurement,
+    PositionMeasurement,
+)
+from altar.estimation.passthrough import PassthroughEstimator
+from altar.geo import compass_deg_to_heading_rad
+from altar.guidance.registry import make_controller
+from altar.planning.route import Route
+from altar.sim.scenario import Scenario
+from altar.sim.trajectory import Trajectory
+from altar.sim.world import DYNAMICS_DT_S, World
+from altar.vehicle.params import ROBUROC4, VehicleParams
+
+CONTROL_EVERY_STEPS = 5  # 20 Hz chain over 100 Hz dynamics
+STANDSTILL_SPEED_MPS = 0.01
+STANDSTILL_END_S = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class AimSample:
+    t_s: float
+    aim_x_m: float | None
+    aim_y_m: float | None
+    cross_track_m: float
+    distance_to_target_m: float
+    segment: int
+
+
+@dataclass(slots=True)
+class SimResult:
+    scenario: Scenario
+    controller: str
+    trajectory: Trajectory
+    aims: list[AimSample] = field(default_factory=list)
+    route_finished_s: float | None = None
+    stop_reason: StopReason | None = None
+
+
+EstimatorFactory = Callable[[VehicleParams], Estimator]
+
+
+def _passthrough(p: VehicleParams) -> Estimator:
+    return PassthroughEstimator(p.half_track_m)
+
+
+def simulate(
+    scenario: Scenario,
+    controller: str | None = None,
+    speed_scale: float | None = None,
+    params: VehicleParams = ROBUROC4,
+    estimator_factory: EstimatorFactory = _passthrough,
+    record_aims: bool = True,
+) -> SimResult:
+    """Run a scenario to the end of its route (plus 0.5 s standstill) or its duration limit."""
+    name = controller or scenario.controller
+    world = World(scenario, params)
+    route = Route()
+    for x, y in scenario.waypoints:
+        route.add(x, y)
+    chain = OnboardChain(
+        make_controller(name),
+        estimator_factory(params),
+        route,
+        ChainParams(speed_scale=speed_scale if speed_scale is not None else scenario.speed_scale),
+    )
+    chain.set_mode(MODE_AUTO)
+    result = SimResult(scenario, name, Trajectory())
+    tr = result.trajectory
+    wheel_factor = params.wheel_factor  # the robot's configuration, not the scenario's truth
+    half_track = params.half_track_m
+    slip = scenario.vehicle.yaw_slip
+    limit = scenario.duration_limit_s
+    segment, mode = 0, MODE_AUTO
+    ended = False
+    still_since: float | None = None
+    step_no = 0
+    while True:
+        st = world.state
+        t = world.t
+        v = (st.v_left_mps + st.v_right_mps) * 0.5
+        omega = (st.v_right_mps - st.v_left_mps) / (2.0 * half_track) * (1.0 - slip)
+        if step_no % CONTROL_EVERY_STEPS == 0 and not ended:
+            out = _control_cycle(world, chain, t, wheel_factor)
+            world.set_command(out.v_mps, out.omega_radps)
+            segment, mode = out.segment_index, out.mode
+            if record_aims:
+                d = out.diagnostics
+                result.aims.append(
+                    AimSample(
+                        t,
+                        d.aim_x_m,
+                        d.aim_y_m,
+                        d.cross_track_m,
+                        d.distance_to_target_m,
+                        out.segment_index,
+                    )
+                )
+            if out.route_finished:
+                result.route_finished_s = t
+                ended = True
+            elif out.stop_reason is not None:
+                result.stop_reason = out.stop_reason
+                ended = True
+        tr.append(
+            t,
+            st.x_m,
+            st.y_m,
+            st.heading_rad,
+            v,
+            omega,
+            st.v_left_mps,
+            st.v_right_mps,
+            segment,
+            mode,
+        )
+        if ended:
+            if abs(v) < STANDSTILL_SPEED_MPS:
+                if still_since is None:
+                    still_since = t
+                elif t - still_since >= STANDSTILL_END_S - 1e-9:
+                    break
+            else:
+                still_since = None
+        if t >= limit - 1e-9:
+            break
+        world.step()
+        step_no += 1
+    return result
+
+
+def _control_cycle(world: World, chain: OnboardChain, t: float, wheel_factor: float) -> ChainOutput:
+    for fix in world.pop_gps():
+        chain.on_position(
+            PositionMeasurement(
+                fix.t_fix_s,
+                fix.x_m,
+                fix.y_m,
+                fix.speed_mps,
+                compass_deg_to_heading_rad(fix.course_deg),
+                fix.position_mode,
+                fix.satellites,
+            ),
+            fix.t_arrival_s,
+        )
+    for r in world.pop_compass():
+        chain.on_heading(
+            HeadingMeasurement(r.t_s, compass_deg_to_heading_rad(r.heading_deg)), r.t_s
+        )
+    odo = world.odometry()
+    chain.on_odometry(
+        OdometryMeasurement(
+            odo.t_s, odo.v_left_base_mps * wheel_factor, odo.v_right_base_mps * wheel_factor
+        ),
+        odo.t_s,
+    )
+    return chain.step(t)
+
+
+__all__ = ["DYNAMICS_DT_S", "AimSample", "SimResult", "simulate"]

@@ -1,0 +1,153 @@
+"""`altar sim` end to end: the worksheets' 5.5 figures, logs that recompute, plots, summaries."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from altar.cli import main
+from altar.sim.metrics import score
+from altar.sim.run import simulate
+from altar.sim.scenario import load_scenario
+from altar.sim.trajectory import COLUMNS, Trajectory
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _metrics(name, controller="helmsman", **kw):
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    r = simulate(sc, controller, **kw)
+    return r, score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
+
+
+@pytest.fixture(scope="module")
+def full():
+    return _metrics("seed-route-full")
+
+
+@pytest.fixture(scope="module")
+def half():
+    return _metrics("seed-route-half")
+
+
+def test_seed_route_full_overshoots_about_half_a_metre_after_the_turns(full):
+    _, m = full
+    assert 0.3 <= m["max_overshoot_m"] <= 0.8
+    # Every turn overshoots (figure 5.12): segments 1–4 each by more than 0.3 m.
+    assert all(s["max_overshoot_m"] > 0.3 for s in m["segments"][1:])
+    assert m["reached"] and m["wheel_reversals"] == 0 and m["reverse_s"] == 0.0
+    assert m["stop_error_m"] <= 0.055
+
+
+def test_seed_route_half_overshoots_at_most_half_of_full_speed(full, half):
+    _, mf = full
+    _, mh = half
+    assert mh["max_overshoot_m"] <= mf["max_overshoot_m"] / 2
+    assert mh["reached"] and mh["wheel_reversals"] == 0 and mh["stop_error_m"] <= 0.055
+    assert mh["route_time_s"] > mf["route_time_s"] * 1.5
+
+
+def test_same_seed_same_run():
+    a, ma = _metrics("seed-route-field")
+    b, mb = _metrics("seed-route-field")
+    assert ma == mb and a.trajectory.x == b.trajectory.x
+
+
+def test_speed_scale_option_overrides_the_scenario(full):
+    _, m = _metrics("seed-route-full", speed_scale=0.5)
+    _, mh = _metrics("seed-route-half")
+    assert m == mh
+
+
+def test_json_log_and_recompute(tmp_path, capsys):
+    log = tmp_path / "run.csv"
+    args = [
+        "sim",
+        "--scenario",
+        str(SCENARIOS / "seed-route-full.toml"),
+        "--controller",
+        "helmsman",
+    ]
+    assert main([*args, "--json", "--log", str(log)]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert set(metrics) == {
+        "max_xte_m",
+        "rms_xte_m",
+        "max_overshoot_m",
+        "stop_error_m",
+        "wheel_reversals",
+        "reverse_s",
+        "route_time_s",
+        "reached",
+        "segments",
+    }
+    assert set(metrics["segments"][0]) == {
+        "segment",
+        "acquired",
+        "max_xte_m",
+        "rms_xte_m",
+        "max_overshoot_m",
+    }
+    assert 0.3 <= metrics["max_overshoot_m"] <= 0.8 and metrics["wheel_reversals"] == 0
+    with open(log, newline="") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == COLUMNS
+    assert all(float(c) == float(c) for row in rows[1:] for c in row)  # every cell numeric
+    t = [float(r[0]) for r in rows[1:]]
+    assert t[1] - t[0] == pytest.approx(0.01)  # one row per 100 Hz step
+    # The log alone recomputes to the same metrics, in-process and through the CLI.
+    sc = load_scenario(SCENARIOS / "seed-route-full.toml")
+    assert score(Trajectory.read_csv(log), sc.waypoints, sc.duration_limit_s).metrics == metrics
+    assert main([*args, "--json", "--score-log", str(log)]) == 0
+    assert json.loads(capsys.readouterr().out) == metrics
+
+
+def test_log_ends_half_a_second_after_the_standstill(full):
+    r, _ = full
+    tr = r.trajectory
+    assert r.route_finished_s is not None
+    assert all(abs(v) < 0.01 for v in tr.v[-50:])
+    assert tr.t[-1] < 60
+
+
+def test_plots_and_readable_summary(tmp_path, capsys):
+    assert (
+        main(
+            ["sim", "--scenario", str(SCENARIOS / "seed-route-half.toml"), "--plot", str(tmp_path)]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "seed-route-half" in out and "r.1 max cross-track" in out and "r.3 wheel" in out
+    for name in ("path.png", "xte.png", "finish.png"):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_unreachable_route_still_exits_0(tmp_path, capsys):
+    p = tmp_path / "short.toml"
+    p.write_text('waypoints = [[0, 0], [100, 0]]\nduration_limit_s = 5\ncontroller = "helmsman"\n')
+    assert main(["sim", "--scenario", str(p), "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["reached"] is False and m["stop_error_m"] is None and m["route_time_s"] is None
+
+
+def test_acceptance_test2_turns_round_without_reversing():
+    _, m = _metrics("acceptance-test2")
+    assert m["reached"] and m["wheel_reversals"] == 0 and m["reverse_s"] == 0.0
+
+
+def test_gps_outage_longer_than_the_bridge_stops_the_run(tmp_path):
+    p = tmp_path / "outage.toml"
+    p.write_text(
+        'waypoints = [[0, 0], [60, 0]]\ncontroller = "helmsman"\n'
+        "[sensors]\ngps_outages = [[5.0, 9.0]]\n"
+    )
+    sc = load_scenario(p)
+    r = simulate(sc)
+    assert r.stop_reason is not None and r.stop_reason.value == 0x03
+    m = score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
+    assert not m["reached"]
