@@ -13,6 +13,7 @@ from altar.control.failsafe import FailsafeParams, StopReason, check_estimate
 from altar.control.limits import LimiterParams, limit_command
 from altar.estimation.estimator import Estimator
 from altar.estimation.measurements import (
+    MODE_RTK_FIXED,
     Estimate,
     HeadingMeasurement,
     OdometryMeasurement,
@@ -58,10 +59,16 @@ class ChainOutput:
     route_finished: bool = False
     #: Set on the cycle a failsafe stopped the vehicle.
     stop_reason: StopReason | None = None
+    #: System errors raised this cycle, in order (a stop's cause, then 0x08).
+    alerts: tuple[StopReason, ...] = ()
 
 
 class OnboardChain:
-    """Runs the controller in auto; stops on failsafes; never resumes by itself."""
+    """Runs the controller in auto and the failsafe policy; never resumes by itself after a stop.
+
+    Manual speeds (modes 2 and 3) pass through the same limiters. The chain raises system errors
+    as `ChainOutput.alerts`, in order (a stop's cause, then 0x08).
+    """
 
     def __init__(
         self,
@@ -78,6 +85,10 @@ class OnboardChain:
         self.safety_stop: StopReason | None = None
         self.speed_scale = self.params.speed_scale
         self._auto_since_s: float | None = None
+        self._rtk_degraded = False
+        self._manual: tuple[float, float] = (0.0, 0.0)
+        self._odometry_at_s: float | None = None
+        self._vehicle_lost = False
 
     # Measurements go straight to the estimator.
     def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
@@ -87,6 +98,7 @@ class OnboardChain:
         self.estimator.on_heading(m, t_arrival_s)
 
     def on_odometry(self, m: OdometryMeasurement, t_arrival_s: float) -> None:
+        self._odometry_at_s = t_arrival_s
         self.estimator.on_odometry(m, t_arrival_s)
 
     def set_mode(self, mode: int) -> None:
@@ -96,13 +108,45 @@ class OnboardChain:
         if mode == MODE_AUTO and self.mode != MODE_AUTO:
             self.controller.reset()
             self._auto_since_s = None
-        self.safety_stop = None if mode == MODE_AUTO else self.safety_stop
+            self._rtk_degraded = False
+        self.safety_stop = None
+        self._manual = (0.0, 0.0)
         self.mode = mode
+
+    def set_manual(self, v_mps: float, omega_radps: float) -> None:
+        """The MCC's speeds for modes 2 and 3 (the caller runs the dead-man and zeroes them)."""
+        self._manual = (v_mps, omega_radps)
+
+    def abort(self) -> None:
+        """Zero speed at once, mode 2; the route and its cursor are kept."""
+        self.mode = MODE_MANUAL
+        self._manual = (0.0, 0.0)
+
+    @property
+    def effective_speed_scale(self) -> float:
+        if self._rtk_degraded:
+            return min(self.speed_scale, self.params.failsafe.slow_speed_scale)
+        return self.speed_scale
 
     def step(self, t_s: float) -> ChainOutput:
         est = self.estimator.estimate(t_s)
+        fs = self.params.failsafe
+        alerts: list[StopReason] = []
+        # Vehicle feedback counts as lost only once it has been heard (a robot starts silent).
+        feedback_age = 0.0 if self._odometry_at_s is None else t_s - self._odometry_at_s
+        if feedback_age > fs.vehicle_feedback_timeout_s:
+            if not self._vehicle_lost:
+                self._vehicle_lost = True
+                alerts.append(StopReason.VEHICLE_LINK_LOST)
+                if self.mode == MODE_AUTO:
+                    return self._stop(t_s, est, StopReason.VEHICLE_LINK_LOST, [])
+            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS, alerts=alerts)
+        self._vehicle_lost = False
+        if self.mode != MODE_AUTO:
+            v, w = limit_command(*self._manual, self.params.limiter)
+            return self._output(t_s, v, w, est, NO_DIAGNOSTICS)
         seg = self.route.active_segment()
-        if self.mode != MODE_AUTO or seg is None:
+        if seg is None:
             return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS)
         if self._auto_since_s is None:
             self._auto_since_s = t_s
@@ -110,28 +154,48 @@ class OnboardChain:
         # fix waits (zero command) for up to the same limits, then stops.
         in_auto_s = t_s - self._auto_since_s
         reason = check_estimate(
-            min(est.position_age_s, in_auto_s),
-            min(est.heading_age_s, in_auto_s),
-            self.params.failsafe,
+            min(est.position_age_s, in_auto_s), min(est.heading_age_s, in_auto_s), fs
         )
         if reason is not None:
-            self.safety_stop = reason
-            self.mode = MODE_MANUAL
-            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS, stop_reason=reason)
+            return self._stop(t_s, est, reason, alerts)
         if est.position_age_s == math.inf or est.heading_age_s == math.inf:
-            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS)
-        view = RouteView(seg, self.route.next_segment(), self.speed_scale)
+            return self._output(t_s, 0.0, 0.0, est, NO_DIAGNOSTICS, alerts=alerts)
+        if fs.require_rtk_fixed and est.position_mode != MODE_RTK_FIXED:
+            if fs.rtk_loss == "stop":
+                return self._stop(t_s, est, StopReason.RTK_LOST, alerts)
+            if not self._rtk_degraded:
+                self._rtk_degraded = True
+                alerts.append(StopReason.RTK_LOST)
+        elif self._rtk_degraded:
+            self._rtk_degraded = False
+        view = RouteView(seg, self.route.next_segment(), self.effective_speed_scale)
         cmd = self.controller.step(t_s, est, view)
         if cmd.advance:
             seg = self.route.advance()
-            view = RouteView(seg, self.route.next_segment(), self.speed_scale)
+            view = RouteView(seg, self.route.next_segment(), self.effective_speed_scale)
             cmd = self.controller.step(t_s, est, view)
         if cmd.finished:
             # The cursor rests on the last waypoint: added waypoints extend the route from it.
             self.route.advance()
-            return self._output(t_s, 0.0, 0.0, est, cmd.diagnostics, finished=True)
+            return self._output(t_s, 0.0, 0.0, est, cmd.diagnostics, finished=True, alerts=alerts)
         v, w = limit_command(cmd.v_mps, cmd.omega_radps, self.params.limiter)
-        return self._output(t_s, v, w, est, cmd.diagnostics)
+        return self._output(t_s, v, w, est, cmd.diagnostics, alerts=alerts)
+
+    def _stop(
+        self, t_s: float, est: Estimate, reason: StopReason, alerts: list[StopReason]
+    ) -> ChainOutput:
+        self.safety_stop = reason
+        self.mode = MODE_MANUAL
+        self._manual = (0.0, 0.0)
+        return self._output(
+            t_s,
+            0.0,
+            0.0,
+            est,
+            NO_DIAGNOSTICS,
+            stop_reason=reason,
+            alerts=[*alerts, reason, StopReason.SAFETY_STOP],
+        )
 
     def _output(
         self,
@@ -143,6 +207,7 @@ class OnboardChain:
         *,
         finished: bool = False,
         stop_reason: StopReason | None = None,
+        alerts: list[StopReason] | None = None,
     ) -> ChainOutput:
         seg = self.route.active_segment()
         active = seg is not None and self.mode == MODE_AUTO
@@ -157,4 +222,5 @@ class OnboardChain:
             active,
             finished,
             stop_reason,
+            tuple(alerts or ()),
         )

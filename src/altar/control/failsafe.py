@@ -1,4 +1,13 @@
-"""Failsafes judged on the estimator's health (so a bridged gap does not stop the robot)."""
+"""Failsafes judged on the estimator's health, so a gap it bridges does not stop the robot.
+
+The policy (runtime issue, shared by `altar sim` and the robot), in auto:
+- no usable position for longer than the bridge limit → stop, 0x03;
+- heading rejected or silent for longer than its limit → stop, 0x05;
+- position mode below RTK fixed (when RTK fixed is required) → stop, 0x04 — or, with
+  `rtk_loss = "slow"`, cap auto at 25 %, stay in auto and only report 0x04;
+and in every mode: no vehicle feedback for longer than its limit → zero command, 0x06.
+A stop is followed by 0x08, leaves the robot in mode 2 and never resumes by itself.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +16,7 @@ from enum import IntEnum
 
 
 class StopReason(IntEnum):
-    """Why the chain stopped the vehicle: the protocol's system error codes."""
+    """System error codes of the protocol (a failsafe's cause, or the stop itself)."""
 
     BATTERY_LOW = 0x01
     STUCK = 0x02
@@ -15,26 +24,46 @@ class StopReason(IntEnum):
     RTK_LOST = 0x04
     HEADING_LOST = 0x05
     VEHICLE_LINK_LOST = 0x06
+    SAFETY_STOP = 0x08
+
+
+RTK_LOSS_ACTIONS = ("stop", "slow")
 
 
 @dataclass(frozen=True, slots=True)
 class FailsafeParams:
-    """Limits (s) on the estimate's health in auto."""
+    """Limits (s) on the estimate's health and what RTK loss does."""
 
     #: No usable position for longer than this → stop (the estimator's bridge limit).
     position_bridge_s: float = 2.0
     #: Heading rejected or silent for longer than this → stop.
     heading_timeout_s: float = 0.5
+    #: Auto needs RTK fixed (refused otherwise) and losing it trips the RTK failsafe.
+    require_rtk_fixed: bool = True
+    #: "stop" (0x04, 0x08, mode 2) or "slow" (cap at slow_speed_scale, stay in auto, 0x04).
+    rtk_loss: str = "stop"
+    slow_speed_scale: float = 0.25
+    #: No odometry from the vehicle base for longer than this → zero command, 0x06.
+    vehicle_feedback_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (self.position_bridge_s > 0 and self.heading_timeout_s > 0):
-            raise ValueError("FailsafeParams: limits must be > 0 s")
+        for name in ("position_bridge_s", "heading_timeout_s", "vehicle_feedback_timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(
+                    f"FailsafeParams.{name} must be > 0 s, got {getattr(self, name)!r}"
+                )
+        if self.rtk_loss not in RTK_LOSS_ACTIONS:
+            raise ValueError(f"FailsafeParams.rtk_loss {self.rtk_loss!r} is not 'stop' or 'slow'")
+        if not 0.0 < self.slow_speed_scale <= 1.0:
+            raise ValueError(
+                f"FailsafeParams.slow_speed_scale {self.slow_speed_scale!r} is not in (0, 1]"
+            )
 
 
 def check_estimate(
     position_age_s: float, heading_age_s: float, p: FailsafeParams
 ) -> StopReason | None:
-    """The first failsafe the estimate's health trips, or None (ages in s)."""
+    """The first position/heading failsafe the estimate's health trips, or None (ages in s)."""
     if position_age_s > p.position_bridge_s:
         return StopReason.GPS_LOST
     if heading_age_s > p.heading_timeout_s:
