@@ -13,6 +13,13 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.geo_cmd",
     "altar.cli.sim_cmd",
     "altar.cli.demo_cmd",
+    "altar.cli.nmea_cmd",
+    "altar.cli.mcc_cmd",
+    "altar.cli.serve_fake_cmd",
+    "altar.cli.netcalc_cmd",
+    "altar.cli.robubox_cmd",
+    "altar.cli.robot_cmd",
+    "altar.cli.acceptance_cmd",
 )
 
 

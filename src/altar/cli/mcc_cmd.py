@@ -1,0 +1,436 @@
+"""`altar mcc`: the dummy MCC of appendix B, one protocol command per subcommand.
+
+Exit status: 0 success, 1 the robot refused (the message names the error code), 2 usage, file or
+connection errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import csv
+import json
+import math
+import sys
+import time
+import tomllib
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+from altar.client import CommandRefused, ConnectionLost, MccClient
+from altar.protocol import (
+    MODE_NAMES,
+    MODES_BY_NAME,
+    SENSOR_NAMES,
+    SENSORS_BY_NAME,
+    AimStatus,
+    BatteryStatus,
+    DifferentialStatus,
+    GpsStatus,
+    GuidanceStatus,
+    LocalisationStatus,
+    MagnetometerStatus,
+    Mode,
+    PoseStatus,
+    ResponseCode,
+    SensorId,
+    Status,
+)
+from altar.protocol.codes import MAX_LAT_DEG, MAX_LON_DEG, MIN_LAT_DEG, MIN_LON_DEG
+from altar.protocol.route import merged_route
+from altar.server import DEFAULT_HOST, DEFAULT_PORT
+
+PROG = "altar mcc"
+
+
+class UsageError(Exception):
+    """A bad file or argument: exit 2."""
+
+
+# --------------------------------------------------------------------------- argparse
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "mcc",
+        help="dummy Mission Control: send protocol commands to a robot",
+        description="Talk to an ALTAR robot (or `altar serve-fake`) over the MCC protocol v1. "
+        "Exit 0 on success, 1 when the robot refuses (the error code is named), 2 on usage, "
+        "file or connection errors.",
+    )
+    p.add_argument("--host", default=DEFAULT_HOST, help=f"robot address (default {DEFAULT_HOST})")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
+    p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the robot")
+    msub = p.add_subparsers(dest="mcc_command", metavar="COMMAND", required=True)
+
+    wp = msub.add_parser("waypoint", help="add, clear or list waypoints")
+    wsub = wp.add_subparsers(dest="waypoint_command", metavar="ACTION", required=True)
+    add = wsub.add_parser("add", help="append one waypoint")
+    add.add_argument("lat", type=float, help="latitude, decimal degrees, north positive")
+    add.add_argument("lon", type=float, help="longitude, decimal degrees, east positive")
+    add.set_defaults(func=_runner(_waypoint_add))
+    clr = wsub.add_parser("clear", help="empty the robot's waypoint list")
+    clr.set_defaults(func=_runner(_waypoint_clear))
+    lst = wsub.add_parser("list", help="print waypoints as CSV (n,lat,lon; n is 1-based)")
+    lst.add_argument("--from", dest="from_index", type=int, default=0, help="first, 1-based")
+    lst.add_argument("--to", dest="to_index", type=int, default=0, help="last (0 = to the end)")
+    lst.set_defaults(func=_runner(_waypoint_list))
+
+    route = msub.add_parser(
+        "route",
+        help="send a whole route file",
+        description="FILE: CSV with a lat,lon header, or TOML with waypoints_geo = [[lat, lon]].",
+    )
+    rsub = route.add_subparsers(dest="route_command", metavar="ACTION", required=True)
+    send = rsub.add_parser(
+        "send",
+        help="clear, add every waypoint, read back and verify (all or nothing)",
+        description="Validates every line first; refuses while the robot is in auto unless "
+        "--force (which sets manual first); on any failure clears the list again and names "
+        "the waypoint that failed.",
+    )
+    send.add_argument("file", type=Path, help="route file (.csv or .toml)")
+    send.add_argument("--force", action="store_true", help="set manual first if in auto")
+    send.add_argument("--start", action="store_true", help="set auto once the route is in")
+    send.set_defaults(func=_runner(_route_send))
+
+    mode = msub.add_parser("mode", help="get or set the operation mode")
+    modesub = mode.add_subparsers(dest="mode_command", metavar="ACTION", required=True)
+    mget = modesub.add_parser("get", help="print auto, manual or calibrate")
+    mget.set_defaults(func=_runner(_mode_get))
+    mset = modesub.add_parser("set", help="auto (1), manual (2) or calibrate (3)")
+    mset.add_argument("mode", choices=sorted(MODES_BY_NAME))
+    mset.set_defaults(func=_runner(_mode_set))
+
+    ab = msub.add_parser("abort", help="stop the vehicle at once (mode becomes manual)")
+    ab.set_defaults(func=_runner(_abort))
+
+    dr = msub.add_parser(
+        "drive",
+        help="manual drive: V m/s, W rad/s (CCW positive)",
+        description="Sends Set differential; with --for, repeats it at 10 Hz so the dead-man "
+        "(0.5 s) stays fed, then sends 0 0.",
+    )
+    dr.add_argument("v", type=float, help="linear speed, m/s (|V| <= 2.59)")
+    dr.add_argument("w", type=float, help="angular speed, rad/s (|W| <= 3.51)")
+    dr.add_argument("--for", dest="duration", type=float, default=0.0, help="seconds")
+    dr.set_defaults(func=_runner(_drive))
+
+    sb = msub.add_parser(
+        "subscribe",
+        help="print statuses as JSON lines",
+        description='One JSON object per status: {"t": <unix s received>, "sensor": NAME, '
+        "fields…}.",
+    )
+    sb.add_argument(
+        "sensors",
+        nargs="+",
+        choices=list(SENSORS_BY_NAME),
+        metavar="SENSOR",
+        help=", ".join(SENSORS_BY_NAME),
+    )
+    sb.add_argument("--hz", type=float, default=1.0, help="rate, rounded to 10 ms periods")
+    sb.add_argument("--count", type=int, default=0, help="stop after N statuses (0 = never)")
+    sb.set_defaults(func=_runner(_subscribe))
+
+    lp = msub.add_parser(
+        "log-position",
+        help="append the robot's position to a route CSV",
+        description="Appends lat,lon of the Pose status (centre of the vehicle) — or GPS where "
+        "the robot has no Pose — to FILE (a lat,lon header is written to a new file).",
+    )
+    lp.add_argument("file", type=Path)
+    lp.set_defaults(func=_runner(_log_position))
+
+
+def _runner(
+    action: Callable[[MccClient, argparse.Namespace], Awaitable[int]],
+) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        return asyncio.run(_session(action, args))
+
+    return run
+
+
+async def _session(
+    action: Callable[[MccClient, argparse.Namespace], Awaitable[int]], args: argparse.Namespace
+) -> int:
+    try:
+        if args.mcc_command == "route":
+            args.points = read_route(args.file)  # before connecting: a bad file costs nothing
+        client = await MccClient.connect(args.host, args.port, timeout_s=args.timeout)
+    except UsageError as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        return 2
+    except (OSError, TimeoutError) as e:
+        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {e}", file=sys.stderr)
+        return 2
+    try:
+        return await action(client, args)
+    except CommandRefused as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        return 1
+    except UsageError as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        return 2
+    except (ConnectionLost, OSError, TimeoutError) as e:
+        print(f"{PROG}: connection to {args.host}:{args.port} lost: {e}", file=sys.stderr)
+        return 2
+    finally:
+        await client.close()
+
+
+# --------------------------------------------------------------------------- route files
+
+
+def read_route(path: Path) -> list[tuple[float, float]]:
+    """(lat, lon) pairs from a CSV (lat,lon header) or TOML (waypoints_geo) route file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise UsageError(f"cannot read route file {path}: {e}") from None
+    if path.suffix.lower() == ".toml":
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise UsageError(f"{path}: {e}") from None
+        rows = data.get("waypoints_geo")
+        if not isinstance(rows, list):
+            raise UsageError(f"{path}: no waypoints_geo = [[lat, lon], …] array")
+        points = []
+        for i, row in enumerate(rows, 1):
+            if not (isinstance(row, list) and len(row) == 2):
+                raise UsageError(f"{path}: waypoints_geo[{i}] = {row!r} is not [lat, lon]")
+            points.append(_check_point(f"{path}: waypoints_geo[{i}]", row[0], row[1]))
+        return points
+    reader = csv.reader(text.splitlines())
+    header = next(reader, None)
+    names = [h.strip().lower() for h in header or []]
+    if "lat" not in names or "lon" not in names:
+        raise UsageError(f"{path}: the first line must be a CSV header with lat and lon columns")
+    i_lat, i_lon = names.index("lat"), names.index("lon")
+    points = []
+    for n, row in enumerate(reader, 2):
+        if not row or not "".join(row).strip():
+            continue
+        if len(row) <= max(i_lat, i_lon):
+            raise UsageError(f"{path}: line {n}: {','.join(row)!r} lacks lat or lon")
+        points.append(_check_point(f"{path}: line {n}", row[i_lat], row[i_lon]))
+    return points
+
+
+def _check_point(where: str, lat: object, lon: object) -> tuple[float, float]:
+    try:
+        la, lo = float(lat), float(lon)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise UsageError(f"{where}: {lat!r}, {lon!r} are not numbers") from None
+    if not (math.isfinite(la) and MIN_LAT_DEG <= la <= MAX_LAT_DEG):
+        raise UsageError(f"{where}: latitude {la!r} is outside [-80, 84]")
+    if not (math.isfinite(lo) and MIN_LON_DEG <= lo <= MAX_LON_DEG):
+        raise UsageError(f"{where}: longitude {lo!r} is outside [-180, 180]")
+    return la, lo
+
+
+# --------------------------------------------------------------------------- statuses as JSON
+
+
+def status_fields(status: Status) -> dict[str, Any]:
+    """A status as the JSON fields `altar mcc subscribe` prints (names as in the contract)."""
+    s = status
+    if isinstance(s, GpsStatus | AimStatus):
+        return {"lat": s.lat_deg, "lon": s.lon_deg}
+    if isinstance(s, MagnetometerStatus):
+        return {"heading": s.heading_deg}
+    if isinstance(s, BatteryStatus):
+        return {"state": s.state, "remainingPower": s.remaining_percent}
+    if isinstance(s, LocalisationStatus):
+        return {"theta": s.theta_deg, "lat": s.lat_deg, "lon": s.lon_deg, "state": s.state}
+    if isinstance(s, DifferentialStatus):
+        return {"linearSpeed": s.linear_mps, "angularSpeed": s.angular_radps}
+    if isinstance(s, GuidanceStatus):
+        return {
+            "mode": s.mode,
+            "flags": s.flags,
+            "segmentIndex": s.segment_index,
+            "crossTrackError": s.cross_track_m,
+            "distanceToTarget": s.distance_to_target_m,
+        }
+    assert isinstance(s, PoseStatus)
+    return {
+        "lat": s.lat_deg,
+        "lon": s.lon_deg,
+        "heading": s.heading_deg,
+        "speed": s.speed_mps,
+        "positionMode": s.position_mode,
+        "satellites": s.satellites,
+    }
+
+
+# --------------------------------------------------------------------------- subcommands
+
+
+async def _waypoint_add(c: MccClient, args: argparse.Namespace) -> int:
+    await c.add_waypoint(args.lat, args.lon)
+    print("accepted")
+    return 0
+
+
+async def _waypoint_clear(c: MccClient, args: argparse.Namespace) -> int:
+    await c.clear_waypoints()
+    print("cleared")
+    return 0
+
+
+async def _waypoint_list(c: MccClient, args: argparse.Namespace) -> int:
+    for name in ("from_index", "to_index"):
+        if not 0 <= getattr(args, name) <= 255:
+            raise UsageError(f"--{name[:-6]} {getattr(args, name)} is not in 0..255")
+    got = await c.get_waypoints(args.from_index, args.to_index)
+    print("n,lat,lon")
+    for n, (lat, lon) in enumerate(got.points, max(got.from_index, 1)):
+        print(f"{n},{lat!r},{lon!r}")
+    return 0
+
+
+async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
+    points: list[tuple[float, float]] = args.points
+    if await c.get_mode() == Mode.AUTO:
+        if not args.force:
+            print(f"{PROG}: the robot is in auto; --force sets manual first", file=sys.stderr)
+            return 1
+        await c.set_mode(Mode.MANUAL)
+    await c.clear_waypoints()
+    for i, (lat, lon) in enumerate(points, 1):
+        try:
+            await c.add_waypoint(lat, lon)
+        except CommandRefused as e:
+            await _clear_quietly(c)
+            print(
+                f"{PROG}: waypoint {i} ({lat!r}, {lon!r}) refused: 0x{e.code:02X} {e.meaning}; "
+                "the robot's list was cleared",
+                file=sys.stderr,
+            )
+            return 1
+    expected = tuple(merged_route(points))
+    got = await c.get_waypoints(1, 0)
+    if got.points != expected:
+        await _clear_quietly(c)
+        bad = next(
+            (i for i, (a, b) in enumerate(zip(got.points, expected, strict=False), 1) if a != b),
+            min(len(got.points), len(expected)) + 1,
+        )
+        print(
+            f"{PROG}: read-back differs from the file at waypoint {bad} (robot holds "
+            f"{len(got.points)}, expected {len(expected)}); the robot's list was cleared",
+            file=sys.stderr,
+        )
+        return 1
+    if args.start:
+        await c.set_mode(Mode.AUTO)
+    merged = len(points) - len(expected)
+    note = f" ({merged} merged into their predecessor, closer than 0.1 m)" if merged else ""
+    print(f"route sent: {len(expected)} waypoints{note}" + ("; auto started" if args.start else ""))
+    return 0
+
+
+async def _clear_quietly(c: MccClient) -> None:
+    try:
+        await c.clear_waypoints()
+    except CommandRefused as e:
+        print(f"{PROG}: clearing after the failure was refused too: {e}", file=sys.stderr)
+
+
+async def _mode_get(c: MccClient, args: argparse.Namespace) -> int:
+    mode = await c.get_mode()
+    print(MODE_NAMES.get(Mode(mode), str(mode)) if mode in (1, 2, 3) else str(mode))
+    return 0
+
+
+async def _mode_set(c: MccClient, args: argparse.Namespace) -> int:
+    await c.set_mode(MODES_BY_NAME[args.mode])
+    print(f"mode {args.mode}")
+    return 0
+
+
+async def _abort(c: MccClient, args: argparse.Namespace) -> int:
+    await c.abort()
+    print("aborted")
+    return 0
+
+
+async def _drive(c: MccClient, args: argparse.Namespace) -> int:
+    await c.drive(args.v, args.w)
+    if args.duration > 0:
+        start = time.monotonic()
+        n = 1
+        while (elapsed := time.monotonic() - start) < args.duration:
+            await asyncio.sleep(max(0.0, min(n * 0.1, args.duration) - elapsed))
+            if time.monotonic() - start >= args.duration:
+                break
+            await c.drive(args.v, args.w)
+            n += 1
+        await c.drive(0.0, 0.0)
+    print("driven")
+    return 0
+
+
+async def _subscribe(c: MccClient, args: argparse.Namespace) -> int:
+    if args.count < 0:
+        raise UsageError(f"--count {args.count} is negative")
+    sensors = list(dict.fromkeys(SENSORS_BY_NAME[s] for s in args.sensors))
+    for sensor in sensors:
+        await c.subscribe(sensor, hz=args.hz)
+    n = 0
+    async for item in c.statuses():
+        record = {"t": item.t_unix_s, "sensor": SENSOR_NAMES[item.status.SENSOR]}
+        record.update(status_fields(item.status))
+        print(json.dumps(record), flush=True)
+        n += 1
+        if args.count and n >= args.count:
+            return 0
+    raise ConnectionLost("the robot closed the connection")
+
+
+async def _first_position(c: MccClient, sensor: SensorId, timeout_s: float) -> Status | None:
+    try:
+        await c.subscribe(sensor, period_ticks=1)
+    except CommandRefused as e:
+        if e.code in (ResponseCode.UNKNOWN_SENSOR, ResponseCode.NOT_SUPPORTED):
+            return None
+        raise
+
+    async def first() -> Status | None:
+        async for item in c.statuses():
+            if sensor == item.status.SENSOR:
+                return item.status
+        return None
+
+    try:
+        return await asyncio.wait_for(first(), timeout_s)
+    except TimeoutError:
+        return None
+    finally:
+        await c.cancel(sensor)
+
+
+async def _log_position(c: MccClient, args: argparse.Namespace) -> int:
+    source = "pose"
+    status = await _first_position(c, SensorId.POSE, min(2.0, args.timeout))
+    if status is None:
+        source = "gps"
+        status = await _first_position(c, SensorId.GPS, args.timeout)
+    if not isinstance(status, PoseStatus | GpsStatus):
+        print(f"{PROG}: the robot sent no Pose or GPS status", file=sys.stderr)
+        return 1
+    path: Path = args.file
+    try:
+        new = not path.exists() or path.stat().st_size == 0
+        with path.open("a", encoding="utf-8") as f:
+            if new:
+                f.write("lat,lon\n")
+            f.write(f"{status.lat_deg!r},{status.lon_deg!r}\n")
+    except OSError as e:
+        raise UsageError(f"cannot append to {path}: {e}") from None
+    print(json.dumps({"lat": status.lat_deg, "lon": status.lon_deg, "source": source}))
+    return 0

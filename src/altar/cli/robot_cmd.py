@@ -1,0 +1,156 @@
+"""`altar robot`: the onboard runtime — simulated (default) or on real hardware (--config)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+from altar.sim.scenario import ScenarioError, load_scenario
+
+log = logging.getLogger("altar.robot")
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT")
+    return host, int(port)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "robot",
+        help="run the onboard runtime: a simulated robot by default, real hardware with --config",
+        description=(
+            "Without --config: the simulated robot — the real runtime and drivers, with the GPS "
+            "and compass emulated on pseudo-terminals and the robuBOX on loopback UDP. The MCC "
+            "port opens once the first GPS, compass and base samples have arrived. Ctrl-C or "
+            "SIGTERM stops the vehicle, then every emulator, then exits."
+        ),
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        help="robot.toml for real hardware (see docs/robot.example.toml)",
+    )
+    p.add_argument("--scenario", metavar="FILE", help="simulated world from a scenario file")
+    p.add_argument(
+        "--preload-route",
+        action="store_true",
+        help="load the scenario's waypoints as the route at start",
+    )
+    p.add_argument("--controller", metavar="NAME", help="guidance law (overrides scenario/config)")
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="N",
+        help="run the simulated world and the robot clock N× faster than the wall",
+    )
+    p.add_argument(
+        "--listen",
+        type=_host_port,
+        default=("127.0.0.1", 7310),
+        metavar="HOST:PORT",
+        help="MCC listen address (default 127.0.0.1:7310)",
+    )
+    p.add_argument(
+        "--log",
+        metavar="FILE.csv",
+        help="write the simulated world's TRUE trajectory (simulation.md's CSV)",
+    )
+    p.add_argument(
+        "--calibration",
+        metavar="FILE",
+        help="calibration file to load and to store calibration mode's result in",
+    )
+    p.add_argument(
+        "--calibrated",
+        action="store_true",
+        help="start calibrated with the world's true offset (demos)",
+    )
+    p.add_argument(
+        "--no-require-rtk",
+        action="store_true",
+        help="allow auto without RTK fixed (and ignore RTK loss)",
+    )
+    p.add_argument(
+        "--rtk-loss",
+        choices=("stop", "slow"),
+        default="stop",
+        help="what losing RTK fixed does in auto (default stop)",
+    )
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(
+        level=logging.DEBUG
+        if args.verbose > 1
+        else logging.INFO
+        if args.verbose
+        else logging.WARNING,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+    if args.config:
+        from altar.runtime.hardware import run_hardware
+
+        return run_hardware(args)
+    if not args.time_scale > 0:
+        print(f"altar robot: --time-scale {args.time_scale} must be > 0", file=sys.stderr)
+        return 2
+    from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
+
+    try:
+        scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    except ScenarioError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
+    options = SimulatedRobotOptions(
+        scenario=scenario,
+        time_scale=args.time_scale,
+        listen_host=args.listen[0],
+        listen_port=args.listen[1],
+        log_path=Path(args.log) if args.log else None,
+        calibration_path=Path(args.calibration) if args.calibration else None,
+        calibrated=args.calibrated,
+        preload_route=args.preload_route,
+        controller=args.controller,
+        require_rtk_fixed=not args.no_require_rtk,
+        rtk_loss=args.rtk_loss,
+    )
+    try:
+        return asyncio.run(_serve(SimulatedRobot(options)))
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
+
+
+async def _serve(robot: Any) -> int:
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, stop.set)
+    try:
+        await robot.start()
+    except (OSError, TimeoutError) as e:
+        print(f"altar robot: could not start: {e}", file=sys.stderr)
+        await robot.stop()
+        return 1
+    print(f"altar robot: MCC port open on {robot.options.listen_host}:{robot.port}", flush=True)
+    waiter = asyncio.create_task(robot.wait())
+    stopper = asyncio.create_task(stop.wait())
+    await asyncio.wait({waiter, stopper}, return_when=asyncio.FIRST_COMPLETED)
+    stopper.cancel()
+    await robot.stop()
+    waiter.cancel()
+    return 0

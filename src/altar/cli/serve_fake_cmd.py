@@ -1,0 +1,112 @@
+"""`altar serve-fake`: the MCC server in front of the in-memory robot, to try an MCC alone."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import sys
+import time
+from typing import Any
+
+from altar.fake_robot import FakeRobot, FakeRobotParams
+from altar.server import DEFAULT_HOST, DEFAULT_PORT, MccServer
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "serve-fake",
+        help="run the MCC server with an in-memory robot",
+        description="Listens for MCC clients (protocol v1, docs/protocol.md) and answers them from "
+        "an in-memory robot: waypoints with the contract's route semantics, modes, a vehicle "
+        "that moves when driven (manually or in auto along the route). Stop with Ctrl-C.",
+    )
+    p.add_argument(
+        "--listen",
+        default=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
+        metavar="HOST:PORT",
+        help=f"address to listen on (default {DEFAULT_HOST}:{DEFAULT_PORT}; port 0 = any free)",
+    )
+    p.add_argument("--start", metavar="LAT,LON", help="where the vehicle stands (default Aalborg)")
+    p.add_argument(
+        "--origin",
+        metavar="LAT,LON",
+        help="configured mission origin (default: the first waypoint added)",
+    )
+    p.add_argument(
+        "--max-distance",
+        type=float,
+        default=2000.0,
+        help="largest waypoint distance from the mission origin, m (default 2000)",
+    )
+    p.add_argument("--capacity", type=int, default=65_535, help="waypoint list capacity")
+    p.add_argument(
+        "--uncalibrated",
+        action="store_true",
+        help="start without a heading calibration (auto is refused until mode 3 ran)",
+    )
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="robot seconds per wall second (statuses come this much faster)",
+    )
+    p.set_defaults(func=_run)
+
+
+def parse_hostport(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"--listen {text!r} is not HOST:PORT")
+    return host.strip("[]"), int(port)
+
+
+def _latlon(text: str, name: str) -> tuple[float, float]:
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"{name} {text!r} is not LAT,LON") from None
+    return lat, lon
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
+        host, port = parse_hostport(args.listen)
+        params = FakeRobotParams(
+            origin=_latlon(args.origin, "--origin") if args.origin else None,
+            max_distance_m=args.max_distance,
+            capacity=args.capacity,
+            calibrated=not args.uncalibrated,
+        )
+        if args.start:
+            lat, lon = _latlon(args.start, "--start")
+            params = dataclasses.replace(params, start_lat_deg=lat, start_lon_deg=lon)
+        if not args.time_scale > 0:
+            raise ValueError(f"--time-scale {args.time_scale!r} must be positive")
+    except ValueError as e:
+        print(f"altar serve-fake: {e}", file=sys.stderr)
+        return 2
+    return asyncio.run(_serve(host, port, params, args.time_scale))
+
+
+async def _serve(host: str, port: int, params: FakeRobotParams, scale: float) -> int:
+    t0 = time.monotonic()
+
+    def clock() -> float:
+        return (time.monotonic() - t0) * scale
+
+    robot = FakeRobot(params, clock=clock)
+    server = MccServer(robot, host, port, clock=clock, time_scale=scale)
+    try:
+        await server.start()
+    except OSError as e:
+        print(f"altar serve-fake: cannot listen on {host}:{port}: {e}", file=sys.stderr)
+        return 2
+    print(f"altar serve-fake: listening on {host}:{server.port}", flush=True)
+    try:
+        await server.serve_forever()
+    except asyncio.CancelledError:
+        pass
+    finally:
+        await server.close()
+    return 0

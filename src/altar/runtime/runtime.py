@@ -1,0 +1,168 @@
+"""The onboard runtime: bus, the planner and controller nodes, the server, one clock, one tick.
+
+Device nodes (GPS, magnetometer, vehicle base) are attached by the launcher, which knows whether
+the devices are real or emulated. The tick loop advances the clock by at most one control period
+per tick, lets the launcher advance a simulated world, lets the drivers deliver what arrived, then
+runs the controller.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from altar.control.chain import ChainParams, OnboardChain
+from altar.control.failsafe import FailsafeParams
+from altar.estimation.calibration import (
+    CalibrationError,
+    CompassCalibration,
+    dump_calibration,
+    parse_calibration,
+)
+from altar.estimation.estimator import Estimator
+from altar.estimation.passthrough import PassthroughEstimator
+from altar.guidance.registry import make_controller
+from altar.runtime.clock import Clock
+from altar.runtime.controller_node import ControllerConfig, ControllerNode
+from altar.runtime.planner_node import PlannerConfig, WaypointPlannerNode
+from altar.runtime.robot import OnboardRobot
+from altar.runtime.topics import Topics
+from altar.server import MccServer
+from altar.vehicle.params import ROBUROC4, VehicleParams
+
+log = logging.getLogger(__name__)
+
+#: How the estimator is chosen for a controller (the precision work may register better ones).
+EstimatorFactory = Callable[[str, "RuntimeConfig"], Estimator]
+
+
+def passthrough_estimator(controller: str, config: RuntimeConfig) -> Estimator:
+    return PassthroughEstimator(config.vehicle.half_track_m)
+
+
+@dataclass(frozen=True, slots=True)
+class RuntimeConfig:
+    """What a robot's configuration holds (and nothing a scenario's disturbances say)."""
+
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    controller: str = "default"
+    speed_scale: float = 1.0
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    control: ControllerConfig = field(default_factory=ControllerConfig)
+    vehicle: VehicleParams = ROBUROC4
+    #: Antenna position in the vehicle frame (x forward, y left) from the centre (m).
+    antenna_m: tuple[float, float] = (0.0, 0.0)
+    calibration_path: Path | None = None
+    listen_host: str = "127.0.0.1"
+    listen_port: int = 7310
+
+
+def load_calibration_file(path: Path | None) -> CompassCalibration | None:
+    """The calibration file, or None when there is none yet (the robot is uncalibrated)."""
+    if path is None or not path.exists():
+        return None
+    try:
+        return parse_calibration(path.read_text(encoding="utf-8"))
+    except (OSError, CalibrationError) as e:
+        raise CalibrationError(f"{path}: {e}") from None
+
+
+class Runtime:
+    """The robot's brain, independent of where its measurements come from."""
+
+    def __init__(
+        self,
+        config: RuntimeConfig,
+        clock: Clock,
+        *,
+        wall: Callable[[], float] = time.monotonic,
+        estimator_factory: EstimatorFactory = passthrough_estimator,
+        calibration: CompassCalibration | None = None,
+    ) -> None:
+        self.config = config
+        self.clock = clock
+        self.wall = wall
+        self.topics = Topics()
+        self.planner = WaypointPlannerNode(self.topics, config.planner, clock.now)
+        chain = OnboardChain(
+            make_controller(config.controller),
+            estimator_factory(config.controller, config),
+            self.planner.route,
+            ChainParams(
+                failsafe=config.failsafe,
+                speed_scale=config.speed_scale,
+                control_period_s=config.control.control_period_s,
+            ),
+        )
+        if calibration is None:
+            calibration = load_calibration_file(config.calibration_path)
+        self.controller = ControllerNode(
+            self.topics,
+            self.planner,
+            chain,
+            calibration,
+            self._store_calibration,
+            clock.now,
+            wall,
+            config.control,
+        )
+        self.robot = OnboardRobot(self.topics, self.planner, self.controller, clock.now, wall)
+        self.server: MccServer | None = None
+        self.before_control: Callable[[float], None] | None = None
+        self.ticks = 0
+        self._stop = asyncio.Event()
+
+    def _store_calibration(self, cal: CompassCalibration) -> None:
+        path = self.config.calibration_path
+        if path is None:
+            return
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(dump_calibration(cal), encoding="utf-8")
+        tmp.replace(path)  # atomic: a crash never leaves half a calibration file
+        log.info("calibration stored in %s", path)
+
+    async def start_server(self) -> MccServer:
+        self.server = MccServer(
+            self.robot,
+            self.config.listen_host,
+            self.config.listen_port,
+            clock=self.clock.now,
+            time_scale=self.clock.time_scale,
+        )
+        await self.server.start()
+        return self.server
+
+    def request_stop(self) -> None:
+        self._stop.set()
+
+    async def run(self) -> None:
+        """The control tick until `request_stop()`; the vehicle is commanded to zero on exit."""
+        period = self.config.control.control_period_s
+        wall_period = period / self.clock.time_scale
+        next_wall = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                self.clock.tick()
+                now = self.clock.now()
+                if self.before_control is not None:
+                    self.before_control(now)
+                # Let the drivers read what the devices (or emulators) wrote meanwhile.
+                await asyncio.sleep(0)
+                await asyncio.sleep(0)
+                self.controller.step()
+                self.ticks += 1
+                next_wall += wall_period
+                delay = next_wall - time.monotonic()
+                if delay < 0:
+                    self.controller.overruns += 1
+                    next_wall = time.monotonic()
+                    delay = 0
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(self._stop.wait(), timeout=delay)
+        finally:
+            self.controller.abort()

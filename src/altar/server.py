@@ -1,0 +1,548 @@
+"""Robot-side MCC server (asyncio): the contract's control rule, subscriptions and error replies.
+
+The server talks to the robot only through `RobotInterface`, which the onboard runtime implements
+(and `altar.fake_robot.FakeRobot` in memory). Wire checks the contract fixes (NaN, control, known
+sensors, ranges) are made here in the contract's order; the robot makes the state checks (refusals)
+and the mission checks (distance from the origin, geofence, list capacity).
+
+Time: status periods and staleness run on the robot's clock (`clock`, seconds; `time_scale` robot
+seconds per wall second tells how long to sleep); the slow-client timer counts wall seconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import socket
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+from altar.protocol import (
+    Abort,
+    AbortResponse,
+    AddWaypoint,
+    AddWaypointResponse,
+    Cancel,
+    CancelResponse,
+    ClearWaypoints,
+    ClearWaypointsResponse,
+    GetMode,
+    GetModeResponse,
+    GetWaypoints,
+    GetWaypointsResponse,
+    GuidanceFlag,
+    GuidanceStatus,
+    Mode,
+    ProtocolError,
+    Request,
+    RequestDecoder,
+    Response,
+    ResponseCode,
+    SensorId,
+    SetDifferential,
+    SetDifferentialResponse,
+    SetMode,
+    SetModeResponse,
+    Status,
+    Subscribe,
+    SubscribeResponse,
+    SystemErrorCode,
+    SystemErrorPacket,
+    encode,
+)
+from altar.protocol.codes import (
+    MAX_ANGULAR_RADPS,
+    MAX_LAT_DEG,
+    MAX_LINEAR_MPS,
+    MAX_LON_DEG,
+    MAX_PERIOD_TICKS,
+    MAX_WAYPOINTS_IN_RESPONSE,
+    MIN_LAT_DEG,
+    MIN_LON_DEG,
+    MIN_PERIOD_TICKS,
+    NOT_IMPLEMENTED_SENSORS,
+    TICK_S,
+)
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 7310
+
+
+# --------------------------------------------------------------------------- the robot interface
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """What the robot answers to a command: a response code and, when refused, why (for logs)."""
+
+    code: ResponseCode = ResponseCode.ACCEPTED
+    reason: str = ""
+
+    @property
+    def accepted(self) -> bool:
+        return self.code == ResponseCode.ACCEPTED
+
+
+ACCEPTED = Outcome()
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """The latest sample of one sensor, as it goes on the wire.
+
+    `t_s` is the robot-clock time of the measurement; the server does not send it once it is older
+    than `max_age_s` (silence means stale).
+    """
+
+    t_s: float
+    status: Status
+    max_age_s: float
+
+
+class RobotInterface(Protocol):
+    """What the server needs from the robot. The onboard runtime implements it."""
+
+    def mode(self) -> Mode:
+        """The current operation mode."""
+        ...
+
+    def set_mode(self, mode: Mode) -> Outcome:
+        """Switch mode; refuse (0x05, with a reason) e.g. auto without a heading calibration."""
+        ...
+
+    def abort(self) -> None:
+        """Zero speed at once, mode 2; the list and the cursor are kept. Never refused."""
+        ...
+
+    def drive(self, linear_mps: float, angular_radps: float) -> Outcome:
+        """Manual command in true units (already range-checked). Feeds the dead-man (wall time).
+
+        Mode 1 → 2 first; mode 3 stays. Refused (0x05) during an uncleared safety stop.
+        """
+        ...
+
+    def add_waypoint(self, lat_deg: float, lon_deg: float) -> Outcome:
+        """Append (lat/lon already checked finite and in the UTM domain).
+
+        0x03 if farther than the maximum from the mission origin or outside the geofence, 0x06 if
+        the list is full; a waypoint closer than 0.1 m to the previous one is accepted and merged.
+        """
+        ...
+
+    def clear_waypoints(self) -> None:
+        """Empty the list, reset the cursor; a vehicle in auto stops and the mode becomes 2."""
+        ...
+
+    def waypoints(self) -> Sequence[tuple[float, float]]:
+        """The whole list, (lat_deg, lon_deg) each."""
+        ...
+
+    def latest(self, sensor: SensorId) -> Sample | None:
+        """The latest sample of an implemented sensor, None if it has produced none (or, for Aim,
+        when not in auto with an active segment). Guidance bit4 is set by the server per client."""
+        ...
+
+    def heard_from_mcc(self) -> None:
+        """A well-formed request arrived (any client): feeds the link-loss watchdog (wall time)."""
+        ...
+
+    def set_error_listener(self, listener: Callable[[SystemErrorCode], None] | None) -> None:
+        """The server registers here the callback that broadcasts a system error to every client."""
+        ...
+
+
+# --------------------------------------------------------------------------- server
+
+
+@dataclass(slots=True)
+class _Subscription:
+    period_ticks: int
+    next_due: int
+    first: bool = True
+
+
+@dataclass(slots=True)
+class ConnectionStats:
+    """Per-connection counters (application bytes; one write is one TCP segment with NODELAY)."""
+
+    peer: str
+    bytes_in: int = 0
+    bytes_out: int = 0
+    writes: int = 0
+    statuses_sent: int = 0
+    statuses_dropped: int = 0
+
+
+class _Connection(asyncio.Protocol):
+    def __init__(self, server: MccServer) -> None:
+        self.server = server
+        self.decoder = RequestDecoder()
+        self.transport: asyncio.Transport | None = None
+        self.subs: dict[SensorId, _Subscription] = {}
+        self.origin_tick = 0
+        self.full_since: float | None = None  # wall time the write buffer went over its limit
+        self.closing = False
+        self.stats = ConnectionStats("?")
+
+    # -- asyncio callbacks
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        assert isinstance(transport, asyncio.Transport)
+        self.transport = transport
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                if self.server.send_buffer_bytes:
+                    sock.setsockopt(
+                        socket.SOL_SOCKET, socket.SO_SNDBUF, self.server.send_buffer_bytes
+                    )
+        transport.set_write_buffer_limits(high=self.server.buffer_limit_bytes)
+        peer = transport.get_extra_info("peername")
+        self.stats = ConnectionStats(f"{peer[0]}:{peer[1]}" if peer else "?")
+        self.origin_tick = self.server.current_tick + 1
+        self.server._connections.append(self)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.closing = True
+        self.subs.clear()
+        self.server._forget(self)
+
+    def pause_writing(self) -> None:
+        # The client stopped reading: stop reading its requests too, so the responses we owe it
+        # stay bounded, and start the wall-clock timer that drops it.
+        self.full_since = time.monotonic()
+        if self.transport is not None:
+            self.transport.pause_reading()
+
+    def resume_writing(self) -> None:
+        self.full_since = None
+        if self.transport is not None and not self.closing:
+            self.transport.resume_reading()
+
+    def data_received(self, data: bytes) -> None:
+        if self.closing:
+            return
+        self.stats.bytes_in += len(data)
+        self.decoder.feed(data)
+        out = bytearray()
+        try:
+            for request in self.decoder:
+                out += encode(self.server._handle(self, request))
+        except ProtocolError:
+            out += encode(SystemErrorPacket(SystemErrorCode.UNKNOWN_COMMAND))
+            self._write(bytes(out))
+            self.close()
+            return
+        if out:
+            self._write(bytes(out))
+
+    # -- writing
+    def _write(self, data: bytes) -> None:
+        if self.transport is None or self.transport.is_closing():
+            return
+        self.transport.write(data)
+        self.stats.bytes_out += len(data)
+        self.stats.writes += 1
+
+    def write_statuses(self, data: bytes, count: int) -> None:
+        if self.full_since is not None:
+            self.stats.statuses_dropped += count
+            return
+        self._write(data)
+        self.stats.statuses_sent += count
+
+    def close(self) -> None:
+        self.closing = True
+        self.subs.clear()
+        if self.transport is not None:
+            self.transport.close()
+        self.server._forget(self)
+
+
+class MccServer:
+    """Listens for MCC clients and serves one robot. Use `async with MccServer(robot) as s:`."""
+
+    def __init__(
+        self,
+        robot: RobotInterface,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        time_scale: float = 1.0,
+        buffer_limit_bytes: int = 64 * 1024,
+        drop_after_s: float = 5.0,
+        send_buffer_bytes: int | None = None,
+    ) -> None:
+        if not (time_scale > 0.0 and math.isfinite(time_scale)):
+            raise ValueError(f"time_scale must be positive and finite, got {time_scale!r}")
+        if buffer_limit_bytes <= 0:
+            raise ValueError(f"buffer_limit_bytes must be positive, got {buffer_limit_bytes!r}")
+        self.robot = robot
+        self.host = host
+        self.port = port
+        self.clock = clock
+        self.time_scale = time_scale
+        self.buffer_limit_bytes = buffer_limit_bytes
+        self.drop_after_s = drop_after_s
+        # Optional SO_SNDBUF: a small kernel buffer makes a slow link lose stale statuses
+        # instead of queueing seconds of them.
+        self.send_buffer_bytes = send_buffer_bytes
+        self.current_tick = 0
+        self._connections: list[_Connection] = []
+        self._controller: _Connection | None = None
+        self._server: asyncio.Server | None = None
+        self._ticker: asyncio.Task[None] | None = None
+        self._t0 = 0.0
+        self.closed_stats: list[ConnectionStats] = []
+        # After a stall, send at most this many due statuses per sensor at once (N ticks of a
+        # scaled clock can pass within one wall tick).
+        self._max_burst = max(1, math.ceil(time_scale))
+
+    # -- lifecycle
+    async def start(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._server = await loop.create_server(
+            lambda: _Connection(self), self.host, self.port, reuse_address=True
+        )
+        sock = self._server.sockets[0]
+        self.port = sock.getsockname()[1]
+        self.robot.set_error_listener(self.broadcast_error)
+        self._t0 = self.clock()
+        self._ticker = asyncio.create_task(self._tick_loop())
+
+    async def close(self) -> None:
+        self.robot.set_error_listener(None)
+        if self._ticker is not None:
+            self._ticker.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._ticker
+        for conn in list(self._connections):
+            conn.close()
+        if self._server is not None:
+            self._server.close()
+            await self._server.wait_closed()
+
+    async def serve_forever(self) -> None:
+        assert self._server is not None, "call start() first"
+        await self._server.serve_forever()
+
+    async def __aenter__(self) -> MccServer:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    # -- bookkeeping
+    @property
+    def client_count(self) -> int:
+        return len(self._connections)
+
+    def connection_stats(self) -> list[ConnectionStats]:
+        """Counters of the open connections, then of the closed ones."""
+        return [c.stats for c in self._connections] + self.closed_stats
+
+    def _forget(self, conn: _Connection) -> None:
+        if conn in self._connections:
+            self._connections.remove(conn)
+            self.closed_stats.append(conn.stats)
+        if self._controller is conn:
+            self._controller = None
+
+    def broadcast_error(self, code: SystemErrorCode) -> None:
+        """Send a system error to every connected client (even one whose buffer is full)."""
+        data = encode(SystemErrorPacket(int(code)))
+        for conn in list(self._connections):
+            conn._write(data)
+
+    # -- requests
+    def _refused_for_control(self, conn: _Connection) -> bool:
+        return self._controller is not None and self._controller is not conn
+
+    def _take_control(self, conn: _Connection, outcome: Outcome) -> None:
+        # Control is taken by the first *accepted* commanding request: a rejected one changes
+        # nothing.
+        if outcome.accepted and self._controller is None:
+            self._controller = conn
+
+    def _handle(self, conn: _Connection, req: Request) -> Response:
+        self.robot.heard_from_mcc()
+        h = req.header
+        if isinstance(req, Subscribe):
+            code = _sensor_check(req.sensor_id)
+            if code == ResponseCode.ACCEPTED and not (
+                MIN_PERIOD_TICKS <= req.period_ticks <= MAX_PERIOD_TICKS
+            ):
+                code = ResponseCode.OUT_OF_RANGE
+            if code == ResponseCode.ACCEPTED:
+                conn.subs[SensorId(req.sensor_id)] = _Subscription(
+                    req.period_ticks, self.current_tick + 1
+                )
+            return SubscribeResponse(h, code)
+        if isinstance(req, Cancel):
+            code = _sensor_check(req.sensor_id)
+            if code == ResponseCode.ACCEPTED:
+                conn.subs.pop(SensorId(req.sensor_id), None)
+            return CancelResponse(h, code)
+        if isinstance(req, GetMode):
+            return GetModeResponse(h, int(self.robot.mode()), ResponseCode.ACCEPTED)
+        if isinstance(req, Abort):
+            self.robot.abort()
+            return AbortResponse(h, ResponseCode.ACCEPTED)
+        if isinstance(req, GetWaypoints):
+            return _waypoints_response(h, req, self.robot.waypoints())
+        if isinstance(req, SetMode):
+            outcome = self._set_mode(conn, req)
+            return SetModeResponse(h, outcome.code)
+        if isinstance(req, SetDifferential):
+            outcome = self._drive(conn, req)
+            return SetDifferentialResponse(h, outcome.code)
+        if isinstance(req, AddWaypoint):
+            outcome = self._add_waypoint(conn, req)
+            return AddWaypointResponse(h, outcome.code)
+        assert isinstance(req, ClearWaypoints)
+        if self._refused_for_control(conn):
+            return ClearWaypointsResponse(h, ResponseCode.REFUSED)
+        self.robot.clear_waypoints()
+        self._take_control(conn, ACCEPTED)
+        return ClearWaypointsResponse(h, ResponseCode.ACCEPTED)
+
+    def _set_mode(self, conn: _Connection, req: SetMode) -> Outcome:
+        if self._refused_for_control(conn):
+            return Outcome(ResponseCode.REFUSED, "another client holds control")
+        if req.mode not in (1, 2, 3):
+            return Outcome(ResponseCode.OUT_OF_RANGE, f"mode {req.mode} is not 1–3")
+        outcome = self.robot.set_mode(Mode(req.mode))
+        self._take_control(conn, outcome)
+        return outcome
+
+    def _drive(self, conn: _Connection, req: SetDifferential) -> Outcome:
+        v, w = req.linear_mps, req.angular_radps
+        if not (math.isfinite(v) and math.isfinite(w)):
+            return Outcome(ResponseCode.MALFORMED, "speed NaN or infinite")
+        if self._refused_for_control(conn):
+            return Outcome(ResponseCode.REFUSED, "another client holds control")
+        if abs(v) > MAX_LINEAR_MPS or abs(w) > MAX_ANGULAR_RADPS:
+            return Outcome(ResponseCode.OUT_OF_RANGE, f"speeds ({v}, {w}) beyond the limits")
+        outcome = self.robot.drive(v, w)
+        self._take_control(conn, outcome)
+        return outcome
+
+    def _add_waypoint(self, conn: _Connection, req: AddWaypoint) -> Outcome:
+        lat, lon = req.lat_deg, req.lon_deg
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            return Outcome(ResponseCode.MALFORMED, "coordinate NaN or infinite")
+        if self._refused_for_control(conn):
+            return Outcome(ResponseCode.REFUSED, "another client holds control")
+        if not (MIN_LAT_DEG <= lat <= MAX_LAT_DEG and MIN_LON_DEG <= lon <= MAX_LON_DEG):
+            return Outcome(ResponseCode.OUT_OF_RANGE, f"({lat}, {lon}) outside the UTM domain")
+        outcome = self.robot.add_waypoint(lat, lon)
+        self._take_control(conn, outcome)
+        return outcome
+
+    # -- statuses
+    async def _tick_loop(self) -> None:
+        last = -1
+        while True:
+            now = self.clock()
+            tick = int((now - self._t0) / TICK_S)
+            if tick <= last:
+                target = self._t0 + (last + 1) * TICK_S
+                await asyncio.sleep(max(0.0, (target - now) / self.time_scale))
+                continue
+            last = tick
+            self.current_tick = tick
+            try:
+                self._send_due(tick, now)
+            except Exception as exc:  # a robot bug must not silence every client
+                print(f"altar server: status tick failed: {exc!r}")
+
+    def _send_due(self, tick: int, now: float) -> None:
+        wall = time.monotonic()
+        cache: dict[SensorId, tuple[bytes, bytes] | None] = {}
+        for conn in list(self._connections):
+            if conn.full_since is not None and wall - conn.full_since >= self.drop_after_s:
+                self._drop(conn)
+                continue
+            if not conn.subs:
+                continue
+            parts: list[bytes] = []
+            count = 0
+            for sensor, sub in conn.subs.items():
+                if tick < sub.next_due:
+                    continue
+                if sub.first:
+                    n = 1
+                    sub.first = False
+                else:
+                    n = min((tick - sub.next_due) // sub.period_ticks + 1, self._max_burst)
+                p = sub.period_ticks
+                sub.next_due = conn.origin_tick + ((tick - conn.origin_tick) // p + 1) * p
+                if sensor not in cache:
+                    cache[sensor] = self._encode_latest(sensor, now)
+                encoded = cache[sensor]
+                if encoded is None:
+                    continue
+                data = encoded[1] if self._controller is conn else encoded[0]
+                parts.extend([data] * n)
+                count += n
+            if parts:
+                conn.write_statuses(b"".join(parts), count)
+
+    def _drop(self, conn: _Connection) -> None:
+        """Drop a client whose buffer stayed full: close() still flushes the whole packets it was
+        owed (so its stream never ends inside one); abort if it does not drain within as long."""
+        conn.close()
+        transport = conn.transport
+        if transport is not None:
+            asyncio.get_running_loop().call_later(self.drop_after_s, transport.abort)
+
+    def _encode_latest(self, sensor: SensorId, now: float) -> tuple[bytes, bytes] | None:
+        """(bytes for other clients, bytes for the controlling client), None if none/stale."""
+        sample = self.robot.latest(sensor)
+        if sample is None or now - sample.t_s > sample.max_age_s:
+            return None
+        status = sample.status
+        if isinstance(status, GuidanceStatus):
+            base = status.flags & ~GuidanceFlag.HOLDS_CONTROL
+            other = encode(_with_flags(status, base))
+            mine = encode(_with_flags(status, base | GuidanceFlag.HOLDS_CONTROL))
+            return other, mine
+        data = encode(status)
+        return data, data
+
+
+def _with_flags(s: GuidanceStatus, flags: int) -> GuidanceStatus:
+    if s.flags == flags:
+        return s
+    return GuidanceStatus(s.mode, flags, s.segment_index, s.cross_track_m, s.distance_to_target_m)
+
+
+def _sensor_check(sensor_id: int) -> ResponseCode:
+    try:
+        sensor = SensorId(sensor_id)
+    except ValueError:
+        return ResponseCode.UNKNOWN_SENSOR
+    if sensor in NOT_IMPLEMENTED_SENSORS:
+        return ResponseCode.NOT_SUPPORTED
+    return ResponseCode.ACCEPTED
+
+
+def _waypoints_response(
+    header: int, req: GetWaypoints, points: Sequence[tuple[float, float]]
+) -> GetWaypointsResponse:
+    """The contract's from/to rules (1-based, inclusive; 0 = first / last)."""
+    n = len(points)
+    first = max(req.from_index, 1)
+    last = n if req.to_index == 0 or req.to_index > n else req.to_index
+    if n == 0 or first > n or (req.to_index != 0 and first > req.to_index):
+        return GetWaypointsResponse(header, 0, 0, (), ResponseCode.ACCEPTED)
+    last = min(last, first + MAX_WAYPOINTS_IN_RESPONSE - 1)
+    chosen = tuple(points[first - 1 : last])
+    return GetWaypointsResponse(
+        header, first, last if last <= 255 else 0, chosen, ResponseCode.ACCEPTED
+    )

@@ -1,0 +1,88 @@
+"""A pseudo-terminal a device emulator writes to, reachable through a stable symlink.
+
+The emulator holds the master side; the serial driver opens the symlink (→ the slave) with
+pyserial exactly as it would open /dev/ttyUSB0. `close()` is an unplug: the driver's reads
+fail and the symlink disappears; `open()` again is a replug on a new pty, same symlink.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import tty
+from collections.abc import Callable
+from pathlib import Path
+
+
+class PtyLink:
+    """Master side of a raw pty + symlink; bytes the driver writes go to `on_input`."""
+
+    def __init__(self, link_path: str | Path, on_input: Callable[[bytes], None]) -> None:
+        self.link_path = Path(link_path)
+        self._on_input = on_input
+        self._master: int | None = None
+        self._slave: int | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.slave_name = ""
+        self.dropped_bytes = 0  # written while nobody read (a real UART loses them too)
+
+    @property
+    def is_open(self) -> bool:
+        return self._master is not None
+
+    def open(self) -> None:
+        """Create the pty (raw mode), point the symlink at it, start reading commands."""
+        if self._master is not None:
+            return
+        master, slave = os.openpty()
+        tty.setraw(slave)  # no echo, no CR/LF translation: bytes pass unchanged
+        os.set_blocking(master, False)
+        self._master, self._slave = master, slave
+        self.slave_name = os.ttyname(slave)
+        tmp = self.link_path.with_name(self.link_path.name + f".{os.getpid()}.tmp")
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        os.symlink(self.slave_name, tmp)
+        os.replace(tmp, self.link_path)  # atomic: the link never points nowhere mid-replug
+        self._loop = asyncio.get_running_loop()
+        self._loop.add_reader(master, self._readable)
+
+    def close(self) -> None:
+        """Unplug: stop reading, close both sides, remove the symlink if it is ours."""
+        if self._master is None:
+            return
+        if self._loop is not None:
+            self._loop.remove_reader(self._master)
+        with contextlib.suppress(OSError):
+            if os.readlink(self.link_path) == self.slave_name:
+                self.link_path.unlink()
+        for fd in (self._master, self._slave):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = None
+
+    def write(self, data: bytes) -> None:
+        """Write without blocking; what the pty cannot take is dropped and counted."""
+        if self._master is None or not data:
+            return
+        try:
+            n = os.write(self._master, data)
+        except (BlockingIOError, InterruptedError):
+            n = 0
+        except OSError:
+            n = 0
+        self.dropped_bytes += len(data) - n
+
+    def _readable(self) -> None:
+        if self._master is None:
+            return
+        try:
+            data = os.read(self._master, 4096)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            return
+        if data:
+            self._on_input(data)
