@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: venv
-	$(BIN)/altar demo
+	$(BIN)/altar acceptance
 
 lint: venv
 	$(BIN)/ruff check src tests bench

@@ -81,13 +81,14 @@ def run_pair(body: Body, scale: float = 1.0, offset: float = 0.0, **driver_cfg: 
     asyncio.run(main())
 
 
-def test_start_reads_the_base_and_subscribes_the_three_statuses() -> None:
+def test_start_reads_the_base_and_subscribes_the_statuses() -> None:
     async def body(emu: RobuboxEmulator, d: RobuboxDriver, events: list[BaseEvent]) -> None:
         info = d.info
         assert info is not None
         assert info.services == (0, 1, 2, 3, 4, 5, 6)
-        assert info.subscriptions == {4: 200, 5: 5, 6: 5}
-        assert emu.base.subscriptions(d.local_address) == {4: 200, 5: 5, 6: 5}
+        # Battery, Localization, Differential, and the IOCard for the bumpers (issue 9).
+        assert info.subscriptions == {2: 5, 4: 200, 5: 5, 6: 5}
+        assert emu.base.subscriptions(d.local_address) == {2: 5, 4: 200, 5: 5, 6: 5}
         assert (info.limits.max_linear_mps, info.limits.max_angular_radps) == (2.0, 5.0)
         assert info.max_linear_true_mps == pytest.approx(2.6)  # the model's 2 m/s × 1.3
         assert info.max_angular_true_radps == pytest.approx(6.5)
@@ -99,8 +100,11 @@ def test_start_reads_the_base_and_subscribes_the_three_statuses() -> None:
         assert all(e.t_s >= 1000.0 for e in diff)  # stamped with the injected clock
         ticks = [e.raw.timestamp_ticks for e in diff]
         assert ticks == sorted(ticks)
+        from altar.drivers.robubox import IoCardSample
+
         assert all(
-            isinstance(e, DifferentialSample | LocalizationSample | BatterySample) for e in events
+            isinstance(e, DifferentialSample | LocalizationSample | BatterySample | IoCardSample)
+            for e in events
         )
         assert d.battery is not None
         assert d.battery.remaining_pct == 100
@@ -405,3 +409,18 @@ def test_config_is_validated() -> None:
     with pytest.raises(ValueError, match="feedback_timeout_s"):
         RobuboxConfig(feedback_timeout_s=0.05)
     assert decode_client(b"\x01\x00\x00\x00") is not None
+
+
+def test_bumpers_and_gamepad_button_arrive_as_iocard_samples() -> None:
+    from altar.drivers.robubox import IoCardSample
+
+    async def body(emu: RobuboxEmulator, d: RobuboxDriver, events: list[BaseEvent]) -> None:
+        await wait_until(lambda: any(isinstance(e, IoCardSample) for e in events))
+        assert d.iocard is not None and not d.iocard.front_bumper
+        emu.base.bumpers = (True, False)
+        await wait_until(lambda: d.iocard is not None and d.iocard.front_bumper)
+        emu.base.set_gamepad(True)
+        await wait_until(lambda: d.iocard is not None and d.iocard.gamepad_a)
+        assert not d.iocard.rear_bumper
+
+    run_pair(body)

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 # (a callable taking the parsed namespace and returning the exit code).
 COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.geo_cmd",
+    "altar.cli.bench_cmd",
     "altar.cli.sim_cmd",
     "altar.cli.demo_cmd",
     "altar.cli.nmea_cmd",

@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
             json=False,
             plot=f"{args.plot}/{name}" if args.plot else None,
             score_log=None,
+            estimator=None,
         )
         code = max(code, _run_builtin(name, ns))
         print()

@@ -43,6 +43,12 @@ def register(sub: Any) -> None:
         metavar="X",
         help="auto-mode cap, fraction (0, 1] of the maximum speeds (overrides the scenario)",
     )
+    p.add_argument(
+        "--estimator",
+        choices=("fusion", "passthrough"),
+        help="pose estimator (default: the controller's own — helmsman and *-raw: passthrough, "
+        "the others: fusion)",
+    )
     p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write path.png, xte.png and finish.png there")
@@ -86,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
     from altar.sim.run import simulate  # imported late: `altar --help` stays fast
 
-    result = simulate(scenario, controller, args.speed_scale)
+    result = simulate(scenario, controller, args.speed_scale, estimator=args.estimator)
     scoring = score(result.trajectory, scenario.waypoints, scenario.duration_limit_s)
     if args.log:
         try:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.control.failsafe import FailsafeParams, StopReason, check_estimate
+from altar.control.failsafe import FailsafeParams, StopReason, check_estimate, inside_polygon
 from altar.control.limits import LimiterParams, limit_command
 from altar.estimation.estimator import Estimator
 from altar.estimation.measurements import (
@@ -89,9 +89,18 @@ class OnboardChain:
         self._manual: tuple[float, float] = (0.0, 0.0)
         self._odometry_at_s: float | None = None
         self._vehicle_lost = False
+        self._last_v = 0.0
+        self._ground_speed = (0.0, -math.inf)  # GPS speed over ground (m/s), arrival time
+        self._wheel_speed = 0.0
+        self._stuck_since_s: float | None = None
+        self._inside_fence = True
+        self._acquired_segment = -1
+        #: What tripped the last safety stop, for logs and the operator.
+        self.stop_detail = ""
 
     # Measurements go straight to the estimator.
     def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
+        self._ground_speed = (m.speed_mps, t_arrival_s)
         self.estimator.on_position(m, t_arrival_s)
 
     def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None:
@@ -99,6 +108,7 @@ class OnboardChain:
 
     def on_odometry(self, m: OdometryMeasurement, t_arrival_s: float) -> None:
         self._odometry_at_s = t_arrival_s
+        self._wheel_speed = (m.v_left_mps + m.v_right_mps) / 2.0
         self.estimator.on_odometry(m, t_arrival_s)
 
     def set_mode(self, mode: int) -> None:
@@ -110,7 +120,9 @@ class OnboardChain:
             self._auto_since_s = None
             self._rtk_degraded = False
         self.safety_stop = None
+        self.stop_detail = ""
         self._manual = (0.0, 0.0)
+        self._stuck_since_s = None
         self.mode = mode
 
     def set_manual(self, v_mps: float, omega_radps: float) -> None:
@@ -122,6 +134,17 @@ class OnboardChain:
         self.mode = MODE_MANUAL
         self._manual = (0.0, 0.0)
 
+    def trip(self, reason: StopReason, detail: str) -> tuple[StopReason, ...]:
+        """An external failsafe (bumper, battery, link loss): stop now, mode 2, no resuming.
+
+        Returns the system errors to send: the cause (none for a bare safety stop), then 0x08.
+        """
+        self.safety_stop = reason
+        self.stop_detail = detail
+        self.mode = MODE_MANUAL
+        self._manual = (0.0, 0.0)
+        return (reason, StopReason.SAFETY_STOP) if reason != StopReason.SAFETY_STOP else (reason,)
+
     @property
     def effective_speed_scale(self) -> float:
         if self._rtk_degraded:
@@ -129,6 +152,58 @@ class OnboardChain:
         return self.speed_scale
 
     def step(self, t_s: float) -> ChainOutput:
+        out = self._step(t_s)
+        if out.stop_reason is not None:
+            self._last_v = 0.0
+            return out
+        reason, detail = self._field_check(t_s, out)
+        if reason is not None:
+            return self._stop(t_s, out.estimate, reason, list(out.alerts), detail)
+        self._last_v = out.v_mps
+        return out
+
+    def _field_check(self, t_s: float, out: ChainOutput) -> tuple[StopReason | None, str]:
+        """Stuck, geofence and cross-track abort: judged on the estimate, in every mode."""
+        fs = self.params.failsafe
+        est = out.estimate
+        # Measured speed: the GPS's over the ground while it is fresh (spinning wheels in mud
+        # still count as stuck), else the wheels'.
+        speed, at = self._ground_speed
+        measured = speed if t_s - at <= 1.0 else abs(self._wheel_speed)
+        if abs(self._last_v) >= fs.stuck_command_mps and measured < fs.stuck_speed_mps:
+            if self._stuck_since_s is None:
+                self._stuck_since_s = t_s
+            elif t_s - self._stuck_since_s >= fs.stuck_time_s:
+                return StopReason.STUCK, "commanded motion but not moving"
+        else:
+            self._stuck_since_s = None
+        if fs.geofence_local and est.has_position:
+            inside = inside_polygon(fs.geofence_local, est.x_m, est.y_m)
+            left = self._inside_fence and not inside
+            self._inside_fence = inside
+            if left and (out.v_mps != 0.0 or abs(est.v_mps) > 0.01):
+                return StopReason.SAFETY_STOP, "left the geofence"
+        if out.mode == MODE_AUTO and out.segment_index >= 0:
+            xte = abs(out.diagnostics.cross_track_m)
+            seg = self.route.segment(out.segment_index)
+            # Acquired as simulation.md scores it: on the line, heading along it, moving.
+            if (
+                self._acquired_segment != out.segment_index
+                and seg is not None
+                and xte <= 0.055
+                and math.cos(est.heading_rad - seg.direction_rad) > 0.0
+                and est.v_mps > 0.05
+            ):
+                self._acquired_segment = out.segment_index
+            if (
+                fs.max_xte_abort_m is not None
+                and self._acquired_segment == out.segment_index
+                and xte > fs.max_xte_abort_m
+            ):
+                return StopReason.SAFETY_STOP, f"cross-track error {xte:.2f} m after acquisition"
+        return None, ""
+
+    def _step(self, t_s: float) -> ChainOutput:
         est = self.estimator.estimate(t_s)
         fs = self.params.failsafe
         alerts: list[StopReason] = []
@@ -182,19 +257,16 @@ class OnboardChain:
         return self._output(t_s, v, w, est, cmd.diagnostics, alerts=alerts)
 
     def _stop(
-        self, t_s: float, est: Estimate, reason: StopReason, alerts: list[StopReason]
+        self,
+        t_s: float,
+        est: Estimate,
+        reason: StopReason,
+        alerts: list[StopReason],
+        detail: str = "",
     ) -> ChainOutput:
-        self.safety_stop = reason
-        self.mode = MODE_MANUAL
-        self._manual = (0.0, 0.0)
+        raised = self.trip(reason, detail or reason.name.lower().replace("_", " "))
         return self._output(
-            t_s,
-            0.0,
-            0.0,
-            est,
-            NO_DIAGNOSTICS,
-            stop_reason=reason,
-            alerts=[*alerts, reason, StopReason.SAFETY_STOP],
+            t_s, 0.0, 0.0, est, NO_DIAGNOSTICS, stop_reason=reason, alerts=[*alerts, *raised]
         )
 
     def _output(

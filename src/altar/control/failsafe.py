@@ -45,6 +45,16 @@ class FailsafeParams:
     slow_speed_scale: float = 0.25
     #: No odometry from the vehicle base for longer than this → zero command, 0x06.
     vehicle_feedback_timeout_s: float = 1.0
+    #: Stuck: commanded at least this fast (m/s) for stuck_time_s while the estimate says
+    #: slower than stuck_speed_mps → stop, 0x02.
+    stuck_command_mps: float = 0.3
+    stuck_speed_mps: float = 0.05
+    stuck_time_s: float = 3.0
+    #: In auto, a cross-track error above this after the segment was acquired → stop, 0x08
+    #: (None: off, as in `altar sim`, which measures the laws rather than guarding them).
+    max_xte_abort_m: float | None = None
+    #: Geofence in the local frame (m); leaving it → stop within the cycle, 0x08. Empty: none.
+    geofence_local: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("position_bridge_s", "heading_timeout_s", "vehicle_feedback_timeout_s"):
@@ -54,10 +64,25 @@ class FailsafeParams:
                 )
         if self.rtk_loss not in RTK_LOSS_ACTIONS:
             raise ValueError(f"FailsafeParams.rtk_loss {self.rtk_loss!r} is not 'stop' or 'slow'")
+        if self.max_xte_abort_m is not None and not self.max_xte_abort_m > 0:
+            raise ValueError(f"FailsafeParams.max_xte_abort_m {self.max_xte_abort_m!r} must be > 0")
+        if self.geofence_local and len(self.geofence_local) < 3:
+            raise ValueError("FailsafeParams.geofence_local needs at least 3 vertices")
         if not 0.0 < self.slow_speed_scale <= 1.0:
             raise ValueError(
                 f"FailsafeParams.slow_speed_scale {self.slow_speed_scale!r} is not in (0, 1]"
             )
+
+
+def inside_polygon(polygon: tuple[tuple[float, float], ...], x: float, y: float) -> bool:
+    """Even-odd rule, points (x, y) in one plane."""
+    inside = False
+    n = len(polygon)
+    for i in range(n):
+        (x1, y1), (x2, y2) = polygon[i], polygon[(i + 1) % n]
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
 
 
 def check_estimate(

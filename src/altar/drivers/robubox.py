@@ -43,6 +43,7 @@ from altar.pure import (
     DirectoryReply,
     GetProperties,
     IoCardPropertiesReply,
+    IoCardStatus,
     LocalizationPropertiesReply,
     LocalizationStatus,
     NotificationReply,
@@ -51,6 +52,7 @@ from altar.pure import (
     ReplaceLocalization,
     ServerTelegram,
     ServiceId,
+    StatusLayout,
     Subscribe,
     TelemeterPropertiesReply,
     command_from_true,
@@ -67,6 +69,8 @@ _MAX_GAP_S = 0.5  # the issue's bound on the command re-send period while drivin
 # An odometry step between two Localization statuses larger than this many times the largest
 # the base's limits allow is a replaced or reset pose, not motion.
 _JUMP_MARGIN = 10.0
+#: The gamepad's [A] button on the IOCard (device note §12: index 8 by the off-by-one reading).
+_DI_BUTTON_A = 8
 
 
 class RobuboxError(RuntimeError):
@@ -96,6 +100,8 @@ class RobuboxConfig:
     differential_period_s: float = 0.05
     localization_period_s: float = 0.05
     battery_period_s: float = 2.0
+    #: IOCard (bumpers, gamepad buttons) every this long; None = not subscribed.
+    iocard_period_s: float | None = 0.05
     #: Re-send the last command when none was sent for this long (at most 0.5 s).
     command_period_s: float = 0.1
     #: No Differential status for this long = feedback lost.
@@ -109,6 +115,8 @@ class RobuboxConfig:
     def __post_init__(self) -> None:
         for name in ("differential_period_s", "localization_period_s", "battery_period_s"):
             _period_cycles(name, getattr(self, name))
+        if self.iocard_period_s is not None:
+            _period_cycles("iocard_period_s", self.iocard_period_s)
         if not (math.isfinite(self.wheel_factor) and self.wheel_factor > 0.0):
             raise ValueError(f"RobuboxConfig.wheel_factor must be > 0, got {self.wheel_factor!r}")
         if not 0.0 < self.command_period_s <= _MAX_GAP_S:
@@ -174,6 +182,18 @@ class BatterySample:
 
 
 @dataclass(frozen=True, slots=True)
+class IoCardSample:
+    """The IOCard's safety inputs (device note §12): bumpers DI 0/1, gamepad [A] DI 8."""
+
+    t_s: float
+    base_time_s: float
+    front_bumper: bool
+    rear_bumper: bool
+    gamepad_a: bool
+    raw: IoCardStatus = field(repr=False)
+
+
+@dataclass(frozen=True, slots=True)
 class FeedbackLost:
     """No Differential status for `silent_s` (≥ the timeout) at `t_s`."""
 
@@ -190,7 +210,12 @@ class FeedbackRestored:
 
 
 BaseEvent = (
-    DifferentialSample | LocalizationSample | BatterySample | FeedbackLost | FeedbackRestored
+    DifferentialSample
+    | LocalizationSample
+    | BatterySample
+    | IoCardSample
+    | FeedbackLost
+    | FeedbackRestored
 )
 Listener = Callable[[BaseEvent], None]
 
@@ -287,6 +312,8 @@ class RobuboxDriver:
         self._odo_true: OdometryPose | None = None
         self._subscribed: set[int] = set()
         self._limits = CommandLimits()
+        self._layout = StatusLayout()
+        self.iocard: IoCardSample | None = None
         self._jump_m = math.inf
         self._jump_rad = math.inf
 
@@ -418,7 +445,13 @@ class RobuboxDriver:
         self._jump_rad = _JUMP_MARGIN * period * max(lim.max_angular_radps, -lim.min_angular_radps)
         loc = await self._get(ServiceId.LOCALIZATION, LocalizationPropertiesReply)
         bat = await self._get(ServiceId.BATTERY, BatteryPropertiesReply)
+        wanted_io: dict[ServiceId, int] = {}
+        if cfg.iocard_period_s is not None and ServiceId.IOCARD in services:
+            io = await self._get(ServiceId.IOCARD, IoCardPropertiesReply)
+            self._layout = StatusLayout(n_ai=io.n_ai, n_ao=io.n_ao, n_di=io.n_di, n_do=io.n_do)
+            wanted_io[ServiceId.IOCARD] = _period_cycles("iocard_period_s", cfg.iocard_period_s)
         wanted = {
+            **wanted_io,
             ServiceId.DIFFERENTIAL: _period_cycles(
                 "differential_period_s", cfg.differential_period_s
             ),
@@ -532,12 +565,12 @@ class RobuboxDriver:
             self.stats.foreign += 1
             return
         try:
-            msg = decode_server(data)
+            msg = decode_server(data, self._layout)
         except PureDecodeError as e:
             self.stats.malformed += 1
             log.debug("robubox: malformed datagram: %s", e)
             return
-        if isinstance(msg, DifferentialStatus | LocalizationStatus | BatteryStatus):
+        if isinstance(msg, DifferentialStatus | LocalizationStatus | BatteryStatus | IoCardStatus):
             if msg.SERVICE in self._subscribed:
                 self.stats.statuses += 1
                 self._on_status(msg)
@@ -550,11 +583,21 @@ class RobuboxDriver:
                 return
         self.stats.unexpected += 1
 
-    def _on_status(self, msg: DifferentialStatus | LocalizationStatus | BatteryStatus) -> None:
+    def _on_status(
+        self, msg: DifferentialStatus | LocalizationStatus | BatteryStatus | IoCardStatus
+    ) -> None:
         now = self.now()
         k = self.config.wheel_factor
         base_t = ticks_to_s(msg.timestamp_ticks)
-        if isinstance(msg, DifferentialStatus):
+        if isinstance(msg, IoCardStatus):
+            di = msg.digital_inputs
+
+            def bit(i: int) -> bool:
+                return i < len(di) and di[i]
+
+            self.iocard = IoCardSample(now, base_t, bit(0), bit(1), bit(_DI_BUTTON_A), msg)
+            self._publish(self.iocard)
+        elif isinstance(msg, DifferentialStatus):
             silent = now - self._last_feedback_s
             self._last_feedback_s = now
             if self._feedback_lost:

@@ -5,13 +5,22 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from altar.guidance.base import Controller
+from altar.guidance.default import PrecisionGuidance
 from altar.guidance.helmsman import Helmsman
+from altar.guidance.pure_pursuit import PurePursuit
+from altar.guidance.rpp import RegulatedPurePursuit
+from altar.guidance.stanley import Stanley
 
 _FACTORIES: dict[str, Callable[[], Controller]] = {
     "helmsman": Helmsman,
+    "precision": PrecisionGuidance,
+    "pure_pursuit": PurePursuit,
+    "stanley": Stanley,
+    "rpp": RegulatedPurePursuit,
 }
-#: Aliases: `default` is the project's best law (the helmsman until the precision work lands).
-_ALIASES: dict[str, str] = {"default": "helmsman"}
+#: Aliases: `default` is the project's best law; `default-raw` is the same law, which the
+#: simulator feeds the pass-through (raw) measurements (estimation/select.py).
+_ALIASES: dict[str, str] = {"default": "precision", "default-raw": "precision"}
 
 
 def register(name: str, factory: Callable[[], Controller]) -> None:

@@ -38,6 +38,8 @@ from altar.runtime.topics import (
     ControlMode,
     GpsPosition,
     Heading,
+    Roc4Battery,
+    Roc4IoCard,
     Roc4Velocity,
     SystemError,
     Topics,
@@ -53,6 +55,15 @@ class ControllerConfig:
     control_period_s: float = 0.05
     deadman_s: float = 0.5
     half_track_m: float = 0.34
+    #: Battery below this (%) → system error 0x01; with battery_low_hold also a stop.
+    battery_low_pct: int = 20
+    battery_low_hold: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.battery_low_pct <= 100:
+            raise ValueError(f"battery_low_pct {self.battery_low_pct!r} is not in 0..100")
+        if not (self.control_period_s > 0 and self.deadman_s > 0):
+            raise ValueError("control_period_s and deadman_s must be > 0 s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,6 +98,8 @@ FLAG_CALIBRATED = 0x01
 FLAG_RTK_FIXED = 0x02
 FLAG_ROUTE_ACTIVE = 0x04
 FLAG_SAFETY_STOP = 0x08
+#: (ext) The gamepad's [A] button is held: the base ignores the robot's commands.
+FLAG_GAMEPAD_OVERRIDE = 0x20
 
 
 class ControllerNode:
@@ -123,6 +136,11 @@ class ControllerNode:
         topics.gps_position.subscribe(self._on_gps)
         topics.heading.subscribe(self._on_heading)
         topics.velocity.subscribe(self._on_velocity)
+        topics.battery.subscribe(self._on_battery)
+        topics.iocard.subscribe(self._on_iocard)
+        self._battery_low = False
+        self._bumper = False
+        self.gamepad_override = False
         planner.on_cleared = self._on_route_cleared
 
     # --- state --------------------------------------------------------------------------
@@ -197,6 +215,39 @@ class ControllerNode:
         c = self.config.half_track_m
         d = msg.omega_radps * c
         self.chain.on_odometry(OdometryMeasurement(msg.t_s, msg.v_mps - d, msg.v_mps + d), msg.t_s)
+
+    def _on_battery(self, msg: Roc4Battery) -> None:
+        low = msg.remaining_pct < self.config.battery_low_pct
+        if low and not self._battery_low:
+            log.warning("battery low: %d %%", msg.remaining_pct)
+            if self.config.battery_low_hold and self.chain.mode == MODE_AUTO:
+                self._trip(StopReason.BATTERY_LOW, f"battery {msg.remaining_pct} %")
+            else:
+                self.raise_alert(StopReason.BATTERY_LOW)
+        self._battery_low = low
+
+    def _on_iocard(self, msg: Roc4IoCard) -> None:
+        pressed = msg.front_bumper or msg.rear_bumper
+        if pressed and not self._bumper:
+            which = "front" if msg.front_bumper else "rear"
+            log.error("%s bumper pressed: immediate stop", which)
+            self._trip(StopReason.SAFETY_STOP, f"{which} bumper")
+        self._bumper = pressed
+        if msg.gamepad_a != self.gamepad_override:
+            self.gamepad_override = msg.gamepad_a
+            if msg.gamepad_a:
+                log.warning("gamepad override: the base ignores the robot's commands")
+            else:
+                log.warning("gamepad released: the robot's commands act again")
+
+    def _trip(self, reason: StopReason, detail: str) -> None:
+        """Stop at once (not at the next cycle) and report the cause, then 0x08."""
+        for code in self.chain.trip(reason, detail):
+            self.raise_alert(code)
+        self._last_drive_wall = None
+        self._calibration_mode = None
+        self._command(0.0, 0.0)
+        self.topics.control_mode.publish(ControlMode(MODE_MANUAL), self._clock())
 
     # --- commands (from the server) -----------------------------------------------------
     def set_mode(self, mode: int) -> tuple[int, str]:
@@ -283,6 +334,8 @@ class ControllerNode:
             flags |= FLAG_ROUTE_ACTIVE
         if self.chain.safety_stop is not None:
             flags |= FLAG_SAFETY_STOP
+        if self.gamepad_override:
+            flags |= FLAG_GAMEPAD_OVERRIDE
         d = out.diagnostics
         self.guidance = GuidanceSample(
             t, out.mode, flags, out.segment_index, d.cross_track_m, d.distance_to_target_m

@@ -16,6 +16,7 @@ from altar.drivers.robubox import (
     DifferentialSample,
     FeedbackLost,
     FeedbackRestored,
+    IoCardSample,
     LocalizationSample,
 )
 from altar.drivers.serial_port import Received
@@ -26,6 +27,7 @@ from altar.runtime.topics import (
     GpsPosition,
     Heading,
     Roc4Battery,
+    Roc4IoCard,
     Roc4Position,
     Roc4Velocity,
     Topics,
@@ -150,6 +152,10 @@ class RobuRoc4Node:
             )
         elif isinstance(ev, BatterySample):
             t.battery.publish(Roc4Battery(ev.t_s, int(ev.state), ev.remaining_pct), ev.t_s)
+        elif isinstance(ev, IoCardSample):
+            t.iocard.publish(
+                Roc4IoCard(ev.t_s, ev.front_bumper, ev.rear_bumper, ev.gamepad_a), ev.t_s
+            )
         elif isinstance(ev, FeedbackLost):
             self.feedback_ok = False
             log.warning("vehicle base silent for %.2f s", ev.silent_s)

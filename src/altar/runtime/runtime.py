@@ -13,7 +13,7 @@ import contextlib
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from altar.control.chain import ChainParams, OnboardChain
@@ -45,6 +45,14 @@ def passthrough_estimator(controller: str, config: RuntimeConfig) -> Estimator:
     return PassthroughEstimator(config.vehicle.half_track_m)
 
 
+def default_estimator(controller: str, config: RuntimeConfig) -> Estimator:
+    """The estimator `altar sim` gives the same controller (estimation/select.py), built from
+    the configured antenna position: the same chain on the robot as in the simulator."""
+    from altar.estimation.select import estimator_for_controller, make_estimator
+
+    return make_estimator(estimator_for_controller(controller), config.vehicle, config.antenna_m)
+
+
 @dataclass(frozen=True, slots=True)
 class RuntimeConfig:
     """What a robot's configuration holds (and nothing a scenario's disturbances say)."""
@@ -52,7 +60,8 @@ class RuntimeConfig:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     controller: str = "default"
     speed_scale: float = 1.0
-    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    #: The robot guards the cross-track error too (`altar sim` does not: it measures laws).
+    failsafe: FailsafeParams = field(default_factory=lambda: FailsafeParams(max_xte_abort_m=1.0))
     control: ControllerConfig = field(default_factory=ControllerConfig)
     vehicle: VehicleParams = ROBUROC4
     #: Antenna position in the vehicle frame (x forward, y left) from the centre (m).
@@ -81,7 +90,7 @@ class Runtime:
         clock: Clock,
         *,
         wall: Callable[[], float] = time.monotonic,
-        estimator_factory: EstimatorFactory = passthrough_estimator,
+        estimator_factory: EstimatorFactory = default_estimator,
         calibration: CompassCalibration | None = None,
     ) -> None:
         self.config = config
@@ -89,12 +98,18 @@ class Runtime:
         self.wall = wall
         self.topics = Topics()
         self.planner = WaypointPlannerNode(self.topics, config.planner, clock.now)
+        failsafe = config.failsafe
+        if config.planner.geofence:
+            if self.planner.frame is None:
+                raise ValueError("a geofence needs a configured mission origin")
+            fence = tuple(self.planner.frame.to_local(*p) for p in config.planner.geofence)
+            failsafe = replace(failsafe, geofence_local=fence)
         chain = OnboardChain(
             make_controller(config.controller),
             estimator_factory(config.controller, config),
             self.planner.route,
             ChainParams(
-                failsafe=config.failsafe,
+                failsafe=failsafe,
                 speed_scale=config.speed_scale,
                 control_period_s=config.control.control_period_s,
             ),

@@ -23,7 +23,7 @@ from altar.estimation.calibration import CompassCalibration
 from altar.runtime.clock import ScaledClock
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.planner_node import PlannerConfig
-from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, passthrough_estimator
+from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, default_estimator
 from altar.sim.compass_emulator import CompassEmulator
 from altar.sim.gps_emulator import GpsEmulator, Mb100Params
 from altar.sim.robubox_base import BaseConfig
@@ -76,7 +76,7 @@ class SimulatedRobot:
     def __init__(
         self,
         options: SimulatedRobotOptions,
-        estimator_factory: EstimatorFactory = passthrough_estimator,
+        estimator_factory: EstimatorFactory = default_estimator,
     ) -> None:
         self.options = options
         sc = options.scenario
@@ -224,6 +224,8 @@ class SimulatedRobot:
 
     async def stop(self) -> None:
         """Stop the vehicle, then the drivers, then every emulator."""
+        c = self.runtime.controller
+        log.info("controller: %d cycles, %d overruns", c.cycles, c.overruns)
         self.runtime.controller.abort()
         self.runtime.request_stop()
         if self._task is not None:

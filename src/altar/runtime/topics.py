@@ -66,6 +66,16 @@ class Roc4Position:
 
 
 @dataclass(frozen=True, slots=True)
+class Roc4IoCard:
+    """ROC4IO: the IOCard inputs the safety layer reads (bumpers, the gamepad's [A] button)."""
+
+    t_s: float
+    front_bumper: bool
+    rear_bumper: bool
+    gamepad_a: bool
+
+
+@dataclass(frozen=True, slots=True)
 class LineSegment:
     """LineSegment (table 6.4): start and end as lat/lon, and the next angle (−1: last)."""
 
@@ -109,6 +119,7 @@ class Topics:
     set_velocity: Topic[Roc4Velocity] = field(default_factory=lambda: Topic("ROC4SetVelocity"))
     battery: Topic[Roc4Battery] = field(default_factory=lambda: Topic("ROC4Battery"))
     position: Topic[Roc4Position] = field(default_factory=lambda: Topic("ROC4Position"))
+    iocard: Topic[Roc4IoCard] = field(default_factory=lambda: Topic("ROC4IO"))
     line_segment: Topic[LineSegment] = field(default_factory=lambda: Topic("LineSegment"))
     waypoint: Topic[Waypoint] = field(default_factory=lambda: Topic("Waypoint"))
     system_error: Topic[SystemError] = field(default_factory=lambda: Topic("SystemError"))

@@ -115,6 +115,8 @@ IO_NAMES: dict[int, tuple[str, ...]] = {
     IoType.DO: ("Watchdog (reserved)", *(f"Unused {i}" for i in range(1, 8))),
 }
 _DI_BUTTON_A = 8
+_DI_FRONT_BUMPER = 0
+_DI_REAR_BUMPER = 1
 _AI_BATTERY_V = 2
 
 
@@ -261,6 +263,8 @@ class RobuboxBase:
         self.params = params
         #: Emulator switch for the gamepad [A] button: while True, UDP commands are ignored.
         self.gamepad_held = False
+        #: Emulator switches for the front and rear bumpers (IOCard DI 0 and 1).
+        self.bumpers: tuple[bool, bool] = (False, False)
         #: What the gamepad asks while it has priority (base units: m/s, rad/s).
         self.gamepad_command: tuple[float, float] = (0.0, 0.0)
         self.counters = BaseCounters()
@@ -530,6 +534,9 @@ class RobuboxBase:
         di = [False] * lay.n_di
         if lay.n_di > _DI_BUTTON_A:
             di[_DI_BUTTON_A] = self.gamepad_held
+        if lay.n_di > _DI_REAR_BUMPER:
+            di[_DI_FRONT_BUMPER] = self.bumpers[0]
+            di[_DI_REAR_BUMPER] = self.bumpers[1]
         return IoCardStatus(ticks, tuple(ai), tuple(di))
 
     def _telemeter_status(self, ticks: int) -> Status:

@@ -63,11 +63,24 @@ def simulate(
     controller: str | None = None,
     speed_scale: float | None = None,
     params: VehicleParams = ROBUROC4,
-    estimator_factory: EstimatorFactory = _passthrough,
+    estimator_factory: EstimatorFactory | None = None,
     record_aims: bool = True,
+    estimator: str | None = None,
 ) -> SimResult:
-    """Run a scenario to the end of its route (plus 0.5 s standstill) or its duration limit."""
+    """Run a scenario to the end of its route (plus 0.5 s standstill) or its duration limit.
+
+    The estimator: `estimator_factory` if given, else the one named by `estimator` ("fusion",
+    "passthrough"), else the controller's own (estimation/select.py: the helmsman and `*-raw`
+    names get the pass-through, every other law the fusion EKF with the configured antenna).
+    """
     name = controller or scenario.controller
+    if estimator_factory is None:
+        from altar.estimation.select import estimator_factory as named_factory
+        from altar.estimation.select import estimator_for_controller
+
+        estimator_factory = named_factory(
+            estimator or estimator_for_controller(name), scenario.sensors.gps_antenna_m
+        )
     world = World(scenario, params)
     route = Route()
     for x, y in scenario.waypoints:

@@ -1,0 +1,432 @@
+"""Pose fusion: an extended Kalman filter over GPS, compass and odometry.
+
+State (centre of the vehicle, not the antenna): x, y (m), heading θ (rad CCW from east), compass
+bias b (rad, what the compass adds to θ), yaw-rate scale s (true yaw rate ÷ odometry yaw rate,
+1 − skid), speed scale k (true speed ÷ odometry speed).
+
+- Odometry drives the prediction (dead reckoning), so a GPS outage is bridged, and a skid-steer's
+  overstated yaw rate is learnt as s.
+- A GPS fix measures the ANTENNA: centre + R(θ)·lever arm, with the lever arm the robot's
+  configured antenna position. Its velocity (speed, course) measures R(θ)·(k·v − s·ω·a_y, s·ω·a_x),
+  which makes the heading observable to a fraction of a degree whenever the vehicle moves.
+- The compass measures θ + b; an innovation outside the gate (a degauss spike, an outlier) is
+  rejected, so b converges to the compass's residual bias while moving.
+- Fixes carry the time they were taken: a late fix is compared with the stored state of its own
+  time and the correction applied now (a stored-state update), so GPS latency costs no lag.
+
+The filter knows only the configuration (antenna position, half track) and its own tuning below;
+never a scenario's noise, bias, latency or slip.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from altar.estimation.measurements import (
+    MODE_NO_FIX,
+    MODE_RTK_FIXED,
+    MODE_RTK_FLOAT,
+    Estimate,
+    HeadingMeasurement,
+    OdometryMeasurement,
+    PositionMeasurement,
+)
+from altar.geo import wrap_angle
+
+Vector = NDArray[np.float64]
+Matrix = NDArray[np.float64]
+
+IX, IY, ITH, IB, IS, IK = range(6)
+N_STATE = 6
+
+
+@dataclass(frozen=True, slots=True)
+class FusionParams:
+    """Configuration (antenna, half track) and filter tuning (SI units, 1-sigma figures)."""
+
+    #: Configured antenna position in the vehicle frame (x forward, y left) (m).
+    antenna_m: tuple[float, float] = (0.0, 0.0)
+    half_track_m: float = 0.34
+    #: Position noise assumed for an RTK fixed fix, per axis (m); float fixes ×10, others ×100.
+    gps_sigma_m: float = 0.015
+    #: Velocity noise assumed for a fixed fix, per axis (m/s).
+    gps_velocity_sigma_mps: float = 0.02
+    compass_sigma_rad: float = math.radians(1.0)
+    #: Compass innovation gate (in sigmas of the predicted innovation).
+    compass_gate: float = 3.0
+    #: GPS position / velocity gates (sigmas).
+    gps_gate: float = 5.0
+    #: After this many consecutive rejections a sensor is accepted again (re-synchronising).
+    max_consecutive_rejects: int = 12
+    #: Prior spreads.
+    initial_bias_sigma_rad: float = math.radians(4.0)
+    initial_yaw_scale_sigma: float = 0.2
+    initial_speed_scale_sigma: float = 0.05
+    #: Process noise: odometry speed error (fraction of speed), yaw-rate error (rad/s),
+    #: random walks of b (rad/√s), s and k (1/√s).
+    speed_noise_fraction: float = 0.03
+    yaw_rate_noise_radps: float = 0.02
+    bias_walk: float = math.radians(0.02)
+    yaw_scale_walk: float = 0.01
+    speed_scale_walk: float = 0.002
+    #: Stored states for late measurements (s).
+    history_s: float = 0.6
+    #: GPS velocity carries heading information above this speed (m/s).
+    moving_speed_mps: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name in ("half_track_m", "gps_sigma_m", "gps_velocity_sigma_mps", "compass_sigma_rad"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"FusionParams.{name} must be > 0, got {getattr(self, name)!r}")
+        if not (self.compass_gate > 0 and self.gps_gate > 0 and self.history_s > 0):
+            raise ValueError("FusionParams: gates and history_s must be > 0")
+
+
+@dataclass(frozen=True, slots=True)
+class FusionEstimate(Estimate):
+    """The estimate plus what the filter learnt (for slip-adapting controllers and plots)."""
+
+    #: True yaw rate ÷ odometry yaw rate (1 − skid), and its 1-sigma spread.
+    yaw_rate_scale: float = 1.0
+    yaw_rate_scale_sigma: float = 1.0
+    #: Estimated compass bias (rad) and its 1-sigma spread.
+    compass_bias_rad: float = 0.0
+    compass_bias_sigma_rad: float = math.inf
+    #: 1-sigma heading spread (rad).
+    heading_sigma_rad: float = math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class _Stored:
+    t_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    v_odo_mps: float
+    omega_odo_radps: float
+
+
+def _position_sigma(mode: int, p: FusionParams) -> float:
+    if mode == MODE_RTK_FIXED:
+        return p.gps_sigma_m
+    if mode == MODE_RTK_FLOAT:
+        return p.gps_sigma_m * 10.0
+    return p.gps_sigma_m * 100.0
+
+
+class FusionEstimator:
+    """The EKF above behind the Estimator interface (time always given, never read)."""
+
+    name = "fusion"
+
+    def __init__(self, params: FusionParams | None = None) -> None:
+        self.params = params if params is not None else FusionParams()
+        self.reset()
+
+    # --- lifecycle ----------------------------------------------------------------------------
+    def reset(self) -> None:
+        self._x: Vector = np.zeros(N_STATE)
+        self._x[IS] = 1.0
+        self._x[IK] = 1.0
+        self._P: Matrix = np.eye(N_STATE)
+        self._initialised = False
+        self._t = -math.inf
+        self._v_odo = 0.0
+        self._w_odo = 0.0
+        self._t_odo = -math.inf
+        self._first_fix: PositionMeasurement | None = None
+        self._first_heading: HeadingMeasurement | None = None
+        self._pending: list[tuple[float, int, PositionMeasurement | HeadingMeasurement]] = []
+        self._seq = 0
+        self._history: deque[_Stored] = deque()
+        self._t_position = -math.inf
+        self._t_heading = -math.inf
+        self._mode = MODE_NO_FIX
+        self._satellites = 0
+        self._compass_rejects = 0
+        self._gps_rejects = 0
+        #: Counters for tests and diagnostics.
+        self.compass_rejected = 0
+        self.compass_accepted = 0
+        self.gps_rejected = 0
+
+    # --- measurements -------------------------------------------------------------------------
+    def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
+        if m.position_mode == MODE_NO_FIX:
+            return
+        if not self._initialised:
+            self._first_fix = m
+            self._try_initialise()
+            return
+        self._queue(m)
+
+    def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None:
+        if not self._initialised:
+            self._first_heading = m
+            self._try_initialise()
+            return
+        self._queue(m)
+
+    def on_odometry(self, m: OdometryMeasurement, t_arrival_s: float) -> None:
+        v = (m.v_left_mps + m.v_right_mps) * 0.5
+        w = (m.v_right_mps - m.v_left_mps) / (2.0 * self.params.half_track_m)
+        if self._initialised:
+            v0, w0, t0 = self._v_odo, self._w_odo, self._t_odo
+            span = m.t_s - t0
+
+            def input_at(t: float) -> tuple[float, float]:
+                if not span > 0.0 or not math.isfinite(t0):
+                    return v, w
+                f = min(1.0, max(0.0, (t - t0) / span))
+                return v0 + (v - v0) * f, w0 + (w - w0) * f
+
+            self._pending.sort(key=lambda e: (e[0], e[1]))
+            while self._pending and self._pending[0][0] <= m.t_s:
+                t_m, _, meas = self._pending.pop(0)
+                if t_m > self._t:
+                    self._propagate_to(t_m, input_at)
+                    # The input of the state's own time, for the GPS velocity prediction.
+                    self._v_odo, self._w_odo = input_at(t_m)
+                    self._store()
+                self._apply(meas)
+            self._propagate_to(m.t_s, input_at)
+        self._v_odo, self._w_odo, self._t_odo = v, w, m.t_s
+        if self._initialised:
+            self._store()
+
+    def _queue(self, m: PositionMeasurement | HeadingMeasurement) -> None:
+        if m.t_s <= self._t:
+            self._apply(m)  # late: against the stored state of its time
+        else:
+            self._seq += 1
+            self._pending.append((m.t_s, self._seq, m))
+
+    # --- initialisation -----------------------------------------------------------------------
+    def _try_initialise(self) -> None:
+        fix, head = self._first_fix, self._first_heading
+        if fix is None or head is None:
+            return
+        p = self.params
+        th = head.heading_rad
+        ax, ay = p.antenna_m
+        c, s = math.cos(th), math.sin(th)
+        x = fix.x_m - (c * ax - s * ay)
+        y = fix.y_m - (s * ax + c * ay)
+        self._x = np.array([x, y, th, 0.0, 1.0, 1.0])
+        sb = p.initial_bias_sigma_rad
+        sc = p.compass_sigma_rad
+        P = np.zeros((N_STATE, N_STATE))
+        lever = math.hypot(ax, ay)
+        pos_var = _position_sigma(fix.position_mode, p) ** 2 + (lever * sb) ** 2
+        P[IX, IX] = P[IY, IY] = pos_var
+        # The compass knows θ + b well; θ alone only to the bias's spread.
+        P[ITH, ITH] = sb * sb + sc * sc
+        P[IB, IB] = sb * sb
+        P[ITH, IB] = P[IB, ITH] = -sb * sb
+        P[IS, IS] = p.initial_yaw_scale_sigma**2
+        P[IK, IK] = p.initial_speed_scale_sigma**2
+        self._P = P
+        self._t = max(fix.t_s, head.t_s)
+        self._t_position = fix.t_s
+        self._t_heading = head.t_s
+        self._mode = fix.position_mode
+        self._satellites = fix.satellites
+        self._initialised = True
+        self._history.clear()
+        self._store()
+
+    # --- prediction ---------------------------------------------------------------------------
+    def _propagate_to(self, t_end: float, input_at: Callable[[float], tuple[float, float]]) -> None:
+        dt = t_end - self._t
+        if not dt > 0.0:
+            return
+        va, wa = input_at(self._t)
+        vb, wb = input_at(t_end)
+        self._predict((va + vb) * 0.5, (wa + wb) * 0.5, dt)
+        self._t = t_end
+
+    def _predict(self, v: float, w: float, dt: float) -> None:
+        p = self.params
+        X = self._x
+        th, s, k = X[ITH], X[IS], X[IK]
+        dth = s * w * dt
+        thm = th + dth * 0.5
+        cm, sm = math.cos(thm), math.sin(thm)
+        X[IX] += k * v * cm * dt
+        X[IY] += k * v * sm * dt
+        X[ITH] = wrap_angle(th + dth)
+        F = np.eye(N_STATE)
+        F[IX, ITH] = -k * v * sm * dt
+        F[IY, ITH] = k * v * cm * dt
+        F[IX, IS] = -k * v * sm * w * dt * dt * 0.5
+        F[IY, IS] = k * v * cm * w * dt * dt * 0.5
+        F[IX, IK] = v * cm * dt
+        F[IY, IK] = v * sm * dt
+        F[ITH, IS] = w * dt
+        Q = np.zeros((N_STATE, N_STATE))
+        sv = p.speed_noise_fraction * abs(v) + 0.005
+        Q[IX, IX] = Q[IY, IY] = (sv * dt) ** 2 + 1e-8 * dt
+        Q[ITH, ITH] = (p.yaw_rate_noise_radps**2) * dt
+        Q[IB, IB] = p.bias_walk**2 * dt
+        Q[IS, IS] = p.yaw_scale_walk**2 * dt
+        Q[IK, IK] = p.speed_scale_walk**2 * dt
+        self._P = F @ self._P @ F.T + Q
+
+    def _store(self) -> None:
+        X = self._x
+        self._history.append(_Stored(self._t, X[IX], X[IY], X[ITH], self._v_odo, self._w_odo))
+        while self._history and self._history[0].t_s < self._t - self.params.history_s:
+            self._history.popleft()
+
+    def _state_at(self, t: float) -> _Stored:
+        """The stored (predicted) state at t: interpolated, or the current one."""
+        if t >= self._t or not self._history:
+            X = self._x
+            return _Stored(self._t, X[IX], X[IY], X[ITH], self._v_odo, self._w_odo)
+        h = self._history
+        times = [e.t_s for e in h]
+        i = bisect_left(times, t)
+        if i == 0:
+            return h[0]
+        if i >= len(h):
+            a = h[-1]
+            X = self._x
+            b = _Stored(self._t, X[IX], X[IY], X[ITH], self._v_odo, self._w_odo)
+        else:
+            a, b = h[i - 1], h[i]
+        span = b.t_s - a.t_s
+        f = (t - a.t_s) / span if span > 0 else 1.0
+        return _Stored(
+            t,
+            a.x_m + (b.x_m - a.x_m) * f,
+            a.y_m + (b.y_m - a.y_m) * f,
+            wrap_angle(a.heading_rad + wrap_angle(b.heading_rad - a.heading_rad) * f),
+            a.v_odo_mps + (b.v_odo_mps - a.v_odo_mps) * f,
+            a.omega_odo_radps + (b.omega_odo_radps - a.omega_odo_radps) * f,
+        )
+
+    # --- updates ------------------------------------------------------------------------------
+    def _apply(self, m: PositionMeasurement | HeadingMeasurement) -> None:
+        if isinstance(m, PositionMeasurement):
+            self._update_gps(m)
+        else:
+            self._update_compass(m)
+
+    def _update(self, innov: Vector, H: Matrix, R: Matrix, gate: float) -> bool:
+        P = self._P
+        S = H @ P @ H.T + R
+        Sinv = np.linalg.inv(S)
+        nis = float(innov @ Sinv @ innov)
+        if nis > gate * gate * len(innov):
+            return False
+        K = P @ H.T @ Sinv
+        self._x = self._x + K @ innov
+        self._x[ITH] = wrap_angle(self._x[ITH])
+        IKH = np.eye(N_STATE) - K @ H
+        self._P = IKH @ P @ IKH.T + K @ R @ K.T  # Joseph form: stays symmetric positive
+        return True
+
+    def _update_compass(self, m: HeadingMeasurement) -> None:
+        p = self.params
+        st = self._state_at(m.t_s)
+        innov = np.array([wrap_angle(m.heading_rad - (st.heading_rad + self._x[IB]))])
+        H = np.zeros((1, N_STATE))
+        H[0, ITH] = 1.0
+        H[0, IB] = 1.0
+        forced = self._compass_rejects >= p.max_consecutive_rejects
+        sigma = p.compass_sigma_rad * (5.0 if forced else 1.0)
+        R = np.array([[sigma * sigma]])
+        if self._update(innov, H, R, math.inf if forced else p.compass_gate):
+            self._compass_rejects = 0
+            self.compass_accepted += 1
+            self._t_heading = max(self._t_heading, m.t_s)
+        else:
+            self._compass_rejects += 1
+            self.compass_rejected += 1
+
+    def _update_gps(self, m: PositionMeasurement) -> None:
+        p = self.params
+        st = self._state_at(m.t_s)
+        ax, ay = p.antenna_m
+        c, s = math.cos(st.heading_rad), math.sin(st.heading_rad)
+        X = self._x
+        ks, ss = X[IK], X[IS]
+        # Antenna position and velocity predicted from the state of the fix's time.
+        px = st.x_m + c * ax - s * ay
+        py = st.y_m + s * ax + c * ay
+        fwd = ks * st.v_odo_mps - ss * st.omega_odo_radps * ay
+        lat = ss * st.omega_odo_radps * ax
+        vx = c * fwd - s * lat
+        vy = s * fwd + c * lat
+        zvx = m.speed_mps * math.cos(m.course_rad)
+        zvy = m.speed_mps * math.sin(m.course_rad)
+        innov = np.array([m.x_m - px, m.y_m - py, zvx - vx, zvy - vy])
+        H = np.zeros((4, N_STATE))
+        H[0, IX] = 1.0
+        H[1, IY] = 1.0
+        H[0, ITH] = -s * ax - c * ay
+        H[1, ITH] = c * ax - s * ay
+        H[2, ITH] = -s * fwd - c * lat
+        H[3, ITH] = c * fwd - s * lat
+        dfwd_dk, dfwd_ds = st.v_odo_mps, -st.omega_odo_radps * ay
+        dlat_ds = st.omega_odo_radps * ax
+        H[2, IK] = c * dfwd_dk
+        H[3, IK] = s * dfwd_dk
+        H[2, IS] = c * dfwd_ds - s * dlat_ds
+        H[3, IS] = s * dfwd_ds + c * dlat_ds
+        scale = _position_sigma(m.position_mode, p) / p.gps_sigma_m
+        sp = p.gps_sigma_m * scale
+        sv = p.gps_velocity_sigma_mps * scale
+        forced = self._gps_rejects >= p.max_consecutive_rejects
+        if forced:
+            sp, sv = sp * 10.0, sv * 10.0
+        R = np.diag([sp * sp, sp * sp, sv * sv, sv * sv])
+        if self._update(innov, H, R, math.inf if forced else p.gps_gate):
+            self._gps_rejects = 0
+            self._t_position = max(self._t_position, m.t_s)
+            if abs(st.v_odo_mps) > p.moving_speed_mps or m.speed_mps > p.moving_speed_mps:
+                self._t_heading = max(self._t_heading, m.t_s)
+            self._mode = m.position_mode
+            self._satellites = m.satellites
+        else:
+            self._gps_rejects += 1
+            self.gps_rejected += 1
+
+    # --- output -------------------------------------------------------------------------------
+    def estimate(self, t_s: float) -> FusionEstimate:
+        if not self._initialised:
+            return FusionEstimate(
+                t_s, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf, math.inf, MODE_NO_FIX, 0, 1.0, 1.0
+            )
+        X = self._x
+        v = X[IK] * self._v_odo
+        w = X[IS] * self._w_odo
+        dt = max(0.0, t_s - self._t)
+        th = X[ITH] + w * dt * 0.5
+        x = X[IX] + v * math.cos(th) * dt
+        y = X[IY] + v * math.sin(th) * dt
+        P = self._P
+        return FusionEstimate(
+            t_s,
+            float(x),
+            float(y),
+            wrap_angle(float(X[ITH] + w * dt)),
+            float(v),
+            float(w),
+            t_s - self._t_position,
+            t_s - self._t_heading,
+            self._mode,
+            self._satellites,
+            float(X[IS]),
+            math.sqrt(max(P[IS, IS], 0.0)),
+            float(X[IB]),
+            math.sqrt(max(P[IB, IB], 0.0)),
+            math.sqrt(max(P[ITH, ITH], 0.0)),
+        )

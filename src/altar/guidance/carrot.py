@@ -1,0 +1,100 @@
+"""Shared geometry of the baseline laws: the look-ahead point on the route, segment hand-over.
+
+The route a baseline sees is the active segment and the one after it (RouteView), joined at the
+waypoint: the look-ahead point is where a circle of the look-ahead radius around the vehicle
+leaves that polyline, as pure pursuit defines it (the farthest intersection ahead).
+"""
+
+from __future__ import annotations
+
+import math
+
+from altar.guidance.base import RouteView
+from altar.planning.route import Segment
+
+Point = tuple[float, float]
+
+
+def _circle_exit(a: Point, b: Point, c: Point, r: float) -> float | None:
+    """Largest t in [0, 1] with |a + t(b − a) − c| = r, or None."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    fx, fy = a[0] - c[0], a[1] - c[1]
+    qa = dx * dx + dy * dy
+    if qa < 1e-12:
+        return None
+    qb = 2.0 * (fx * dx + fy * dy)
+    qc = fx * fx + fy * fy - r * r
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0:
+        return None
+    t = (-qb + math.sqrt(disc)) / (2.0 * qa)
+    return t if 0.0 <= t <= 1.0 else None
+
+
+def lookahead_point(route: RouteView, position: Point, radius_m: float) -> Point:
+    """The look-ahead point on the active and next segments (the end if none is in reach)."""
+    seg = route.segment
+    assert seg is not None
+    pieces: list[tuple[Point, Point]] = []
+    # From the vehicle's projection on the active segment, so points behind never count.
+    s = seg.length_m - seg.along_track_remaining_m(*position)
+    s = max(0.0, min(seg.length_m, s))
+    ux = (seg.end[0] - seg.start[0]) / seg.length_m
+    uy = (seg.end[1] - seg.start[1]) / seg.length_m
+    proj = (seg.start[0] + s * ux, seg.start[1] + s * uy)
+    pieces.append((proj, seg.end))
+    nxt = route.next_segment
+    if nxt is not None:
+        pieces.append((nxt.start, nxt.end))
+    found: Point | None = None
+    for a, b in pieces:
+        t = _circle_exit(a, b, position, radius_m)
+        if t is not None:
+            found = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+    if found is not None:
+        return found
+    last = pieces[-1][1]
+    if math.hypot(last[0] - position[0], last[1] - position[1]) < radius_m:
+        return last
+    return proj if math.hypot(proj[0] - position[0], proj[1] - position[1]) > radius_m else seg.end
+
+
+def lateral_in_vehicle(position: Point, heading_rad: float, point: Point) -> tuple[float, float]:
+    """(forward, left) coordinates of a point in the vehicle frame (m)."""
+    dx, dy = point[0] - position[0], point[1] - position[1]
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def closer_to_next(route: RouteView, position: Point, window_m: float) -> bool:
+    """Path pruning as Nav2 does it: the closest path point, searched only within window_m of
+    the corner ahead, lies on the next segment (or the active one's end is passed)."""
+    seg, nxt = route.segment, route.next_segment
+    if seg is None or nxt is None:
+        return False
+    remaining = seg.along_track_remaining_m(*position)
+    if remaining <= 0.0:
+        return True
+    return remaining < window_m and _distance_to(nxt, position) < _distance_to(seg, position)
+
+
+def _distance_to(seg: Segment, p: Point) -> float:
+    s = seg.length_m - seg.along_track_remaining_m(*p)
+    s = max(0.0, min(seg.length_m, s))
+    ux = (seg.end[0] - seg.start[0]) / seg.length_m
+    uy = (seg.end[1] - seg.start[1]) / seg.length_m
+    return math.hypot(p[0] - seg.start[0] - s * ux, p[1] - seg.start[1] - s * uy)
+
+
+def pursuit_curvature(forward_m: float, left_m: float, lookahead_m: float) -> float:
+    """Pure pursuit's κ = 2y/L² to the look-ahead point (1/m).
+
+    A point behind the vehicle (a start facing away) gets the tightest arc of the look-ahead,
+    2/L, towards its side: the formula alone would drive straight away from a point dead astern.
+    """
+    d2 = forward_m * forward_m + left_m * left_m
+    if d2 < 1e-12:
+        return 0.0
+    if forward_m < 0.0:
+        return math.copysign(2.0 / max(lookahead_m, 1e-3), left_m if left_m != 0.0 else 1.0)
+    return 2.0 * left_m / d2

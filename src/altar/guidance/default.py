@@ -1,0 +1,361 @@
+"""The project's default guidance law (`default`): planned corners, a speed profile, LOS tracking.
+
+What it adds to the worksheets' helmsman, each for a cause 8.3 and 5.5 name:
+- Corner planning: at every waypoint a curvature-continuous turn (planning/corner.py) that leaves
+  the line at the last moment the vehicle can still join the next one without overshoot; the
+  controller moves the planner on itself (Command.advance) at the middle of the turn.
+- A speed profile: before a turn the speed falls, at 90 % of the deceleration the base can do, to
+  the turn's speed; to the last waypoint it falls on the same profile, ending in a short linear
+  approach so the stop lands within millimetres.
+- Tracking: line-of-sight steering to the path (the aim point a speed-scaled distance ahead) plus
+  the path curvature as feed-forward, with integral action gated near straight lines so a constant
+  disturbance leaves no offset.
+- Slip adaptation: the yaw rate asked of the base is divided by the estimator's learnt yaw-rate
+  scale (1 − skid), and corners are planned with it (conservatively while it is still unknown).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from altar.estimation.fusion import FusionEstimate
+from altar.estimation.measurements import Estimate
+from altar.geo import wrap_angle
+from altar.guidance.base import STOP, Command, Diagnostics, RouteView
+from altar.guidance.path import CornerPiece, LinePiece, PathPoint, Piece, lateral_error
+from altar.planning.corner import Corner, CornerLimits, plan_corner, turn_speed
+from altar.planning.route import Segment
+
+
+@dataclass(frozen=True, slots=True)
+class PrecisionParams:
+    """Tunables of the default law (true units)."""
+
+    limits: CornerLimits = field(default_factory=CornerLimits)
+    #: Line-of-sight distance: max(min, speed × time) (m, s).
+    lookahead_min_m: float = 0.7
+    lookahead_time_s: float = 0.4
+    #: Heading gain per metre travelled: ω_fb = gain · max(v, v_floor) · heading error.
+    heading_gain_per_m: float = 3.0
+    heading_gain_floor_mps: float = 0.6
+    #: Curvature feed-forward taken this far ahead in time, for the base's lag (s).
+    feedforward_lead_s: float = 0.08
+    #: Integral action: gain (1/m), active only within gate_m of a straight line, clamped (m).
+    integral_gain_per_m: float = 0.5
+    integral_gate_m: float = 0.05
+    integral_limit_m: float = 0.03
+    #: Planning deceleration (m/s²), below the base's 2.73 m/s².
+    decel_mps2: float = 2.0
+    #: Final approach: v = stop_gain · distance near the end (1/s), stop within tolerance (m).
+    stop_gain_per_s: float = 3.0
+    stop_tolerance_m: float = 0.003
+    #: The speed target is read this far ahead in time (one control cycle) (s).
+    speed_lead_s: float = 0.05
+    #: Heading errors beyond these start / fully slow the vehicle to turn tightly (rad).
+    slow_heading_error_rad: float = 0.35
+    full_slow_heading_error_rad: float = 0.9
+    #: The yaw-rate scale assumed in planning is the learnt one minus this many sigmas.
+    slip_plan_sigmas: float = 2.0
+    max_yaw_rate_radps: float = 3.51
+    #: Let the speed rise on a corner's exit clothoid as its curvature falls. Off: the base
+    #: cannot both speed up and unwind the yaw rate that fast; the lag excites an oscillation.
+    accelerate_on_exit: bool = False
+
+    def __post_init__(self) -> None:
+        for name in (
+            "lookahead_min_m",
+            "heading_gain_per_m",
+            "decel_mps2",
+            "stop_gain_per_s",
+            "stop_tolerance_m",
+            "max_yaw_rate_radps",
+        ):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"PrecisionParams.{name} must be > 0, got {getattr(self, name)!r}")
+
+
+def _yaw_scales(est: Estimate, p: PrecisionParams) -> tuple[float, float]:
+    """(scale to divide commands by, conservative scale to plan with)."""
+    if isinstance(est, FusionEstimate):
+        s = min(1.2, max(0.5, est.yaw_rate_scale))
+        plan = s - p.slip_plan_sigmas * est.yaw_rate_scale_sigma
+        return s, min(1.0, max(0.6, plan))
+    return 1.0, 1.0
+
+
+def stop_speed(distance_m: float, p: PrecisionParams) -> float:
+    """Speed allowed at distance_m before a full stop: decel profile, linear at the very end."""
+    d = max(0.0, distance_m)
+    return min(math.sqrt(2.0 * p.decel_mps2 * d), p.stop_gain_per_s * d)
+
+
+class PrecisionGuidance:
+    """The `default` controller."""
+
+    name = "precision"
+
+    def __init__(self, params: PrecisionParams | None = None) -> None:
+        self.params = params if params is not None else PrecisionParams()
+        self.reset()
+
+    def reset(self) -> None:
+        self._key: tuple[object, ...] | None = None
+        self._seg_index = -1
+        self._corner_in: Corner | None = None
+        self._corner_out: Corner | None = None
+        self._out_plan_scale = 0.0
+        self._out_plan_t = -math.inf
+        self._pieces: list[Piece] = []
+        self._piece = 0
+        self._s = 0.0
+        self._integral = 0.0
+        self._t_prev: float | None = None
+        self._next_turn_cache: dict[tuple[int, int, int], float] = {}
+
+    # --- planning -----------------------------------------------------------------------------
+    def _plan_out(
+        self, seg: Segment, nxt: Segment | None, plan_scale: float, speed_scale: float
+    ) -> Corner | None:
+        if nxt is None or seg.is_last:
+            return None
+        cap = 0.5 * min(seg.length_m, nxt.length_m)
+        return plan_corner(
+            seg.start,
+            seg.end,
+            nxt.end,
+            seg.change_distance_m,
+            plan_scale,
+            speed_scale,
+            self.params.limits,
+            cap,
+        )
+
+    def _rebuild(self, seg: Segment) -> None:
+        start = seg.start if self._corner_in is None else self._corner_in_end()
+        end = seg.end if self._corner_out is None else self._corner_out.start
+        pieces: list[Piece] = []
+        if self._corner_in is not None:
+            pieces.append(CornerPiece(self._corner_in))
+        pieces.append(LinePiece(start, end))
+        if self._corner_out is not None:
+            pieces.append(CornerPiece(self._corner_out))
+        self._pieces = pieces
+
+    def _corner_in_end(self) -> tuple[float, float]:
+        assert self._corner_in is not None
+        return self._corner_in.xs[-1], self._corner_in.ys[-1]
+
+    def _on_out(self) -> bool:
+        if not self._pieces:
+            return False
+        piece = self._pieces[self._piece]
+        return isinstance(piece, CornerPiece) and piece.corner is self._corner_out
+
+    def _sync(self, t: float, route: RouteView, plan_scale: float) -> None:
+        seg = route.segment
+        assert seg is not None
+        nxt = route.next_segment
+        key = (seg.index, seg.start, seg.end, nxt.end if nxt is not None else None)
+        if key == self._key:
+            # Re-plan the corner ahead while it has not begun, if the learnt slip moved.
+            if (
+                self._corner_out is not None
+                and not self._on_out()
+                and abs(plan_scale - self._out_plan_scale) > 0.03
+                and t - self._out_plan_t > 0.5
+            ):
+                piece, s = self._piece, self._s
+                self._set_out(t, seg, nxt, plan_scale, route.speed_scale)
+                self._piece, self._s = min(piece, len(self._pieces) - 1), s
+            return
+        carried = (
+            self._key is not None
+            and seg.index == self._seg_index + 1
+            and self._corner_out is not None
+            and self._corner_out.corner == seg.start
+        )
+        on_out = carried and self._on_out()
+        s = self._s
+        self._corner_in = self._corner_out if carried else None
+        self._key = key
+        self._seg_index = seg.index
+        self._integral = 0.0
+        self._set_out(t, seg, nxt, plan_scale, route.speed_scale)
+        self._piece, self._s = 0, (s if on_out else 0.0)
+
+    def _set_out(
+        self, t: float, seg: Segment, nxt: Segment | None, plan_scale: float, speed_scale: float
+    ) -> None:
+        self._corner_out = self._plan_out(seg, nxt, plan_scale, speed_scale)
+        self._out_plan_scale = plan_scale
+        self._out_plan_t = t
+        self._rebuild(seg)
+
+    # --- tracking -----------------------------------------------------------------------------
+    def _locate(self, x: float, y: float) -> tuple[PathPoint, float]:
+        """Advance along the pieces to the vehicle's projection: (path point, lateral error)."""
+        pieces = self._pieces
+        i, s = self._piece, self._s
+        s = pieces[i].project(x, y, s)
+        while s > pieces[i].length_m and i + 1 < len(pieces):
+            i += 1
+            s = pieces[i].project(x, y, 0.0)
+        self._piece, self._s = i, s
+        pt = pieces[i].at(s)
+        return pt, lateral_error(pt, x, y)
+
+    def _distance_to_piece(self, j: int) -> float:
+        """Path length from the vehicle's projection to the start of piece j (m)."""
+        d = self._pieces[self._piece].length_m - self._s
+        for k in range(self._piece + 1, j):
+            d += self._pieces[k].length_m
+        return d
+
+    def _curvature_ahead(self, ahead_m: float) -> float:
+        i, s = self._piece, self._s + ahead_m
+        pieces = self._pieces
+        while s > pieces[i].length_m and i + 1 < len(pieces):
+            s -= pieces[i].length_m
+            i += 1
+        return pieces[i].at(s).curvature_per_m
+
+    def _corner_speed_at(self, piece: CornerPiece, s: float, plan_scale: float) -> float:
+        """Speed allowed at arc length s of a corner: its speed, rising on the way out."""
+        corner = piece.corner
+        if not self.params.accelerate_on_exit or s < corner.length_m - corner.clothoid_m:
+            return corner.speed_mps
+        lim = self.params.limits
+        k = abs(piece.at(s).curvature_per_m) if s < corner.length_m else 0.0
+        return max(
+            corner.speed_mps, lim.max_wheel_speed_mps / (1.0 + lim.half_track_m * k / plan_scale)
+        )
+
+    def _next_turn_speed(self, nxt: Segment, plan_scale: float, speed_scale: float) -> float:
+        """Approximate speed of the corner at the end of the next segment (its far side unknown)."""
+        turn = math.pi - nxt.next_angle_rad
+        key = (round(turn * 50), round(plan_scale * 50), round(speed_scale * 50))
+        v = self._next_turn_cache.get(key)
+        if v is None:
+            found = turn_speed(
+                max(turn, math.radians(0.5)),
+                nxt.change_distance_m,
+                nxt.length_m * 0.5,
+                plan_scale,
+                speed_scale,
+                self.params.limits,
+            )
+            v = found[0] if found is not None else self.params.limits.min_wheel_speed_mps * 1.5
+            self._next_turn_cache[key] = v
+        return v
+
+    def _speed_target(
+        self, est: Estimate, seg: Segment, route: RouteView, plan_scale: float
+    ) -> float:
+        p = self.params
+        v_max = route.speed_scale * p.limits.max_speed_mps
+        lead = max(0.0, est.v_mps) * p.speed_lead_s
+        a = p.decel_mps2
+        v = v_max
+        piece = self._pieces[self._piece]
+        if isinstance(piece, CornerPiece):
+            v = min(v, self._corner_speed_at(piece, self._s + lead, plan_scale))
+        for j in range(self._piece + 1, len(self._pieces)):
+            pj = self._pieces[j]
+            if isinstance(pj, CornerPiece):
+                d = max(0.0, self._distance_to_piece(j) - lead)
+                v = min(v, math.sqrt(pj.corner.speed_mps**2 + 2.0 * a * d))
+        if seg.is_last:
+            d_end = seg.along_track_remaining_m(est.x_m, est.y_m) - lead
+            v = min(v, stop_speed(d_end, p))
+        else:
+            nxt = route.next_segment
+            out = self._corner_out
+            if nxt is not None and out is None and nxt.is_last:
+                d_end = seg.along_track_remaining_m(est.x_m, est.y_m) + nxt.length_m - lead
+                v = min(v, stop_speed(d_end, p))
+            elif nxt is not None and out is not None:
+                j = len(self._pieces) - 1
+                beyond = (
+                    self._distance_to_piece(j) + out.length_m + nxt.length_m - 2 * out.tangent_m
+                )
+                if nxt.is_last:
+                    v = min(v, stop_speed(beyond + out.tangent_m - lead, p))
+                else:
+                    v_next = self._next_turn_speed(nxt, plan_scale, route.speed_scale)
+                    d = beyond - 1.3 * nxt.change_distance_m - lead
+                    v = min(v, math.sqrt(v_next**2 + 2.0 * a * max(0.0, d)))
+        return v
+
+    # --- the law ------------------------------------------------------------------------------
+    def step(self, t_s: float, estimate: Estimate, route: RouteView) -> Command:
+        seg = route.segment
+        if seg is None:
+            return STOP
+        p = self.params
+        scale, plan_scale = _yaw_scales(estimate, p)
+        self._sync(t_s, route, plan_scale)
+        dt = 0.0 if self._t_prev is None else max(0.0, min(0.2, t_s - self._t_prev))
+        self._t_prev = t_s
+        x, y, th = estimate.x_m, estimate.y_m, estimate.heading_rad
+        v_now = max(0.0, estimate.v_mps)
+        pt, e = self._locate(x, y)
+        piece = self._pieces[self._piece]
+
+        remaining = seg.along_track_remaining_m(x, y)
+        diag_xte = seg.cross_track_m(x, y)
+        if seg.is_last and remaining <= p.stop_tolerance_m:
+            diag = Diagnostics(diag_xte, math.hypot(seg.end[0] - x, seg.end[1] - y), 0.0)
+            return Command(0.0, 0.0, diag, finished=True)
+
+        # Hand the route over in the middle of the corner (the controller planned it).
+        # Without a planned corner (straight on, or none fits) 5.4's distance hands over.
+        if self._corner_out is None:
+            advance = not seg.is_last and remaining <= seg.change_distance_m
+        else:
+            advance = (
+                not seg.is_last
+                and isinstance(piece, CornerPiece)
+                and piece.corner is self._corner_out
+                and self._s >= piece.length_m * 0.5
+            )
+
+        # Gated integral of the lateral error over distance travelled, straight lines only.
+        if isinstance(piece, LinePiece) and abs(e) < p.integral_gate_m:
+            self._integral += e * v_now * dt
+            lim = p.integral_limit_m / max(p.integral_gain_per_m, 1e-9)
+            self._integral = max(-lim, min(lim, self._integral))
+        e_eff = e + p.integral_gain_per_m * self._integral
+
+        look = max(p.lookahead_min_m, v_now * p.lookahead_time_s)
+        ref = pt.heading_rad - math.atan2(e_eff, look)
+        err = wrap_angle(ref - th)
+        kappa_ff = self._curvature_ahead(v_now * p.feedforward_lead_s)
+        gain = p.heading_gain_per_m * max(v_now, p.heading_gain_floor_mps)
+        omega_true = v_now * kappa_ff + gain * err
+        w_cap = route.speed_scale * p.max_yaw_rate_radps
+        omega_true = max(-w_cap, min(w_cap, omega_true))
+
+        v = self._speed_target(estimate, seg, route, plan_scale)
+        # A large heading error (a start facing away): slow down to turn tightly.
+        big = abs(err)
+        if big > p.slow_heading_error_rad:
+            cl = p.limits
+            v_turn = cl.min_wheel_speed_mps + cl.half_track_m * w_cap / scale
+            f = min(
+                1.0,
+                (big - p.slow_heading_error_rad)
+                / (p.full_slow_heading_error_rad - p.slow_heading_error_rad),
+            )
+            v = min(v, v + (min(v, v_turn) - v) * f)
+        omega_cmd = omega_true / scale
+
+        aim = self._pieces[self._piece].at(self._s + look)
+        diag = Diagnostics(
+            diag_xte,
+            math.hypot(seg.end[0] - x, seg.end[1] - y),
+            err,
+            aim.x_m,
+            aim.y_m,
+        )
+        return Command(v, omega_cmd, diag, advance=advance)

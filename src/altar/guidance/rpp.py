@@ -1,0 +1,105 @@
+"""Baseline `rpp`: Nav2's regulated pure pursuit (Macenski et al., 2023), its regulation rules.
+
+Pure pursuit with a velocity-scaled look-ahead L = clamp(t_la · v, L_min, L_max), curvature
+κ = 2·y/L², ω = v·κ; the linear speed is regulated as nav2_regulated_pure_pursuit_controller's
+regulation_functions.hpp defines it: by curvature (below a minimum radius the speed scales with
+the radius, floored at a minimum speed) and on approach to the goal (scaled by the remaining
+distance, floored at the minimum approach speed). Rotate-to-heading is off (r.3 forbids turning
+on the spot); the cost rule needs a costmap and is left out. Tuning: docs/precision.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from altar.estimation.measurements import Estimate
+from altar.guidance.base import STOP, Command, Diagnostics, RouteView
+from altar.guidance.carrot import (
+    closer_to_next,
+    lateral_in_vehicle,
+    lookahead_point,
+    pursuit_curvature,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class RppParams:
+    """Nav2's parameter names; figures scaled from its 0.5 m/s defaults to this vehicle."""
+
+    desired_linear_vel: float = 2.59
+    #: Nav2: 1.5 s, 0.3–0.9 m (for 0.5 m/s); the sweep of bench/sweep_baselines.py chose these.
+    lookahead_time: float = 1.0
+    min_lookahead_dist: float = 0.6
+    max_lookahead_dist: float = 2.0
+    regulated_linear_scaling_min_radius: float = 0.9
+    regulated_linear_scaling_min_speed: float = 0.25
+    #: Nav2's 0.6 m suits 0.5 m/s; scaled by 2.59/0.5 so the approach can brake from full speed.
+    approach_velocity_scaling_dist: float = 3.1
+    min_approach_linear_velocity: float = 0.05
+    max_angular_vel: float = 3.51
+    #: Goal tolerance (m): r.2's scale, not Nav2's 0.25 m.
+    xy_goal_tolerance: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not (0 < self.min_lookahead_dist <= self.max_lookahead_dist):
+            raise ValueError("RppParams: need 0 < min_lookahead_dist ≤ max_lookahead_dist")
+        if not (self.desired_linear_vel > 0 and self.min_approach_linear_velocity > 0.01):
+            raise ValueError("RppParams: desired_linear_vel > 0, min approach speed > 0.01")
+
+
+def curvature_constraint(raw_linear_vel: float, curvature: float, min_radius: float) -> float:
+    """Nav2 heuristics::curvatureConstraint."""
+    radius = abs(1.0 / curvature) if curvature != 0.0 else math.inf
+    if radius < min_radius:
+        return raw_linear_vel * (1.0 - abs(radius - min_radius) / min_radius)
+    return raw_linear_vel
+
+
+def approach_velocity_constraint(
+    constrained_linear_vel: float, remaining_m: float, min_approach: float, scaling_dist: float
+) -> float:
+    """Nav2 heuristics::approachVelocityConstraint (remaining distance to the goal)."""
+    scale = remaining_m / scaling_dist if remaining_m < scaling_dist else 1.0
+    approach = max(constrained_linear_vel * scale, min_approach)
+    return min(constrained_linear_vel, approach)
+
+
+class RegulatedPurePursuit:
+    name = "rpp"
+
+    def __init__(self, params: RppParams | None = None) -> None:
+        self.params = params if params is not None else RppParams()
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def step(self, t_s: float, estimate: Estimate, route: RouteView) -> Command:
+        seg = route.segment
+        if seg is None:
+            return STOP
+        p = self.params
+        pos = (estimate.x_m, estimate.y_m)
+        remaining = seg.along_track_remaining_m(*pos)
+        dist = math.hypot(seg.end[0] - pos[0], seg.end[1] - pos[1])
+        xte = seg.cross_track_m(*pos)
+        if seg.is_last and remaining <= p.xy_goal_tolerance:
+            return Command(0.0, 0.0, Diagnostics(xte, dist), finished=True)
+        v_now = max(0.0, estimate.v_mps)
+        look = min(p.max_lookahead_dist, max(p.min_lookahead_dist, p.lookahead_time * v_now))
+        aim = lookahead_point(route, pos, look)
+        fwd, left = lateral_in_vehicle(pos, estimate.heading_rad, aim)
+        kappa = pursuit_curvature(fwd, left, look)
+        v_des = p.desired_linear_vel * route.speed_scale
+        v = curvature_constraint(v_des, kappa, p.regulated_linear_scaling_min_radius)
+        v = max(v, min(p.regulated_linear_scaling_min_speed, v_des))
+        if seg.is_last:
+            v = approach_velocity_constraint(
+                v, remaining, p.min_approach_linear_velocity, p.approach_velocity_scaling_dist
+            )
+        w_cap = route.speed_scale * p.max_angular_vel
+        omega = max(-w_cap, min(w_cap, v * kappa))
+        diag = Diagnostics(xte, dist, math.atan2(left, fwd), aim[0], aim[1])
+        return Command(
+            v, omega, diag, advance=closer_to_next(route, pos, max(look, seg.change_distance_m))
+        )

@@ -1,0 +1,183 @@
+"""robot.toml: the real robot's configuration, parsed strictly (unknown keys are errors).
+
+See docs/robot.example.toml for every key with its meaning and default.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from altar.control.failsafe import FailsafeParams
+from altar.runtime.planner_node import PlannerConfig
+from altar.runtime.runtime import RuntimeConfig
+from altar.vehicle.params import ROBUROC4, VehicleParams
+
+
+class ConfigError(ValueError):
+    """A bad robot configuration: names the file, the key and the problem."""
+
+
+@dataclass(frozen=True, slots=True)
+class SerialDeviceConfig:
+    port: str
+    baudrate: int
+    rate_hz: int = 20
+    listen_only: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class RobotConfig:
+    runtime: RuntimeConfig
+    gps: SerialDeviceConfig
+    mb100_port: str
+    compass: SerialDeviceConfig
+    base_host: str
+    base_port: int
+    tls_dir: Path | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+_SCHEMA: dict[str, set[str]] = {
+    "mission": {"origin", "max_waypoint_distance_m", "geofence"},
+    "controller": {
+        "name",
+        "speed_scale",
+        "require_rtk_fixed",
+        "rtk_loss",
+        "position_bridge_s",
+        "heading_timeout_s",
+    },
+    "gps": {"port", "baudrate", "mb100_port", "rate_hz", "listen_only"},
+    "compass": {"port", "baudrate", "rate_hz", "listen_only"},
+    "base": {"host", "port", "wheel_factor"},
+    "vehicle": {"antenna_m"},
+    "calibration": {"file"},
+    "server": {"listen"},
+}
+
+
+def _get(
+    table: Mapping[str, Any], key: str, kind: type | tuple[type, ...], default: Any, where: str
+) -> Any:
+    if key not in table:
+        return default
+    value = table[key]
+    if isinstance(value, bool) and kind is not bool:
+        raise ConfigError(f"{where}.{key}: expected {kind}, got {value!r}")
+    if not isinstance(value, kind):
+        raise ConfigError(f"{where}.{key}: expected {kind}, got {value!r}")
+    return value
+
+
+def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> RobotConfig:
+    def fail(key: str, problem: str) -> ConfigError:
+        return ConfigError(f"{source}: {key}: {problem}")
+
+    for section, value in data.items():
+        if section not in _SCHEMA:
+            raise fail(section, f"unknown section (known: {', '.join(sorted(_SCHEMA))})")
+        if not isinstance(value, Mapping):
+            raise fail(section, "must be a table")
+        for key in value:
+            if key not in _SCHEMA[section]:
+                raise fail(
+                    f"{section}.{key}",
+                    f"unknown key (known: {', '.join(sorted(_SCHEMA[section]))})",
+                )
+    t = {s: data.get(s, {}) for s in _SCHEMA}
+    try:
+        m = t["mission"]
+        origin = None
+        if "origin" in m:
+            o = m["origin"]
+            if not isinstance(o, Mapping) or set(o) != {"lat", "lon"}:
+                raise fail("mission.origin", "must be { lat = …, lon = … }")
+            origin = (float(o["lat"]), float(o["lon"]))
+        fence = tuple(
+            (float(p[0]), float(p[1])) for p in _get(m, "geofence", list, [], source + ": mission")
+        )
+        planner = PlannerConfig(
+            origin=origin,
+            max_waypoint_distance_m=float(
+                _get(m, "max_waypoint_distance_m", (int, float), 2000.0, source + ": mission")
+            ),
+            geofence=fence,
+        )
+        c = t["controller"]
+        where = source + ": controller"
+        failsafe = FailsafeParams(
+            position_bridge_s=float(_get(c, "position_bridge_s", (int, float), 2.0, where)),
+            heading_timeout_s=float(_get(c, "heading_timeout_s", (int, float), 0.5, where)),
+            require_rtk_fixed=bool(_get(c, "require_rtk_fixed", bool, True, where)),
+            rtk_loss=str(_get(c, "rtk_loss", str, "stop", where)),
+        )
+        speed_scale = float(_get(c, "speed_scale", (int, float), 1.0, where))
+        if not 0 < speed_scale <= 1:
+            raise fail("controller.speed_scale", f"{speed_scale} is not in (0, 1]")
+        b = t["base"]
+        wheel_factor = float(
+            _get(b, "wheel_factor", (int, float), ROBUROC4.wheel_factor, source + ": base")
+        )
+        vehicle = VehicleParams(wheel_factor=wheel_factor)
+        antenna = _get(t["vehicle"], "antenna_m", list, [0.0, 0.0], source + ": vehicle")
+        if len(antenna) != 2 or not all(math.isfinite(float(a)) for a in antenna):
+            raise fail("vehicle.antenna_m", f"must be [x forward, y left] metres, got {antenna!r}")
+        cal = _get(t["calibration"], "file", str, "calibration.toml", source + ": calibration")
+        listen = str(_get(t["server"], "listen", str, "127.0.0.1:7310", source + ": server"))
+        host, _, port = listen.rpartition(":")
+        if not host or not port.isdigit():
+            raise fail("server.listen", f"{listen!r} is not HOST:PORT")
+        runtime = RuntimeConfig(
+            planner=planner,
+            controller=str(_get(c, "name", str, "default", where)),
+            speed_scale=speed_scale,
+            failsafe=failsafe,
+            vehicle=vehicle,
+            antenna_m=(float(antenna[0]), float(antenna[1])),
+            calibration_path=(base_dir / cal),
+            listen_host=host,
+            listen_port=int(port),
+        )
+        g, k = t["gps"], t["compass"]
+        if "port" not in g or "port" not in k:
+            raise fail("gps.port" if "port" not in g else "compass.port", "is required")
+        gps = SerialDeviceConfig(
+            str(g["port"]),
+            int(_get(g, "baudrate", int, 115200, source + ": gps")),
+            int(_get(g, "rate_hz", int, 20, source + ": gps")),
+            bool(_get(g, "listen_only", bool, False, source + ": gps")),
+        )
+        compass = SerialDeviceConfig(
+            str(k["port"]),
+            int(_get(k, "baudrate", int, 19200, source + ": compass")),
+            int(_get(k, "rate_hz", int, 20, source + ": compass")),
+            bool(_get(k, "listen_only", bool, False, source + ": compass")),
+        )
+        return RobotConfig(
+            runtime=runtime,
+            gps=gps,
+            mb100_port=str(_get(g, "mb100_port", str, "A", source + ": gps")),
+            compass=compass,
+            base_host=str(_get(b, "host", str, "192.168.0.2", source + ": base")),
+            base_port=int(_get(b, "port", int, 60000, source + ": base")),
+        )
+    except ConfigError:
+        raise
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def load_robot_config(path: str | Path) -> RobotConfig:
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+    return parse_robot_config(data, str(p), p.parent)

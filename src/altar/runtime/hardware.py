@@ -1,0 +1,135 @@
+"""`altar robot --config robot.toml`: the runtime on the real RobuROC4, MB100 and OS5000."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+import time
+from dataclasses import replace
+
+from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
+from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
+from altar.drivers.robubox import RobuboxConfig, RobuboxDriver, RobuboxError
+from altar.estimation.calibration import CalibrationError
+from altar.runtime.clock import WallClock
+from altar.runtime.config import ConfigError, RobotConfig, load_robot_config
+from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
+from altar.runtime.runtime import Runtime, default_estimator
+
+log = logging.getLogger(__name__)
+
+FIRST_SAMPLES_TIMEOUT_S = 30.0
+
+
+def run_hardware(args: argparse.Namespace) -> int:
+    try:
+        config = load_robot_config(args.config)
+    except ConfigError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
+    runtime_config = config.runtime
+    if args.controller:
+        runtime_config = replace(runtime_config, controller=args.controller)
+    if args.listen != ("127.0.0.1", 7310):
+        runtime_config = replace(
+            runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
+        )
+    config = replace(config, runtime=runtime_config)
+    try:
+        return asyncio.run(_run(config))
+    except (CalibrationError, ValueError) as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
+
+
+def _utc_day_s() -> float:
+    return time.time() % 86400.0
+
+
+async def _run(config: RobotConfig) -> int:
+    clock = WallClock()
+    runtime = Runtime(config.runtime, clock, estimator_factory=default_estimator)
+    topics = runtime.topics
+    gps = Mb100Driver(
+        Mb100Config(
+            path=config.gps.port,
+            baudrate=config.gps.baudrate,
+            port=config.mb100_port,
+            rate_hz=config.gps.rate_hz,
+            listen_only=config.gps.listen_only,
+        ),
+        clock.now,
+    )
+    compass = Os5000Driver(
+        Os5000Config(
+            path=config.compass.port,
+            baudrate=config.compass.baudrate,
+            rate_hz=config.compass.rate_hz,
+            listen_only=config.compass.listen_only,
+        ),
+        clock.now,
+    )
+    base = RobuboxDriver(
+        RobuboxConfig(
+            host=config.base_host,
+            port=config.base_port,
+            wheel_factor=config.runtime.vehicle.wheel_factor,
+        ),
+        clock=clock.now,
+    )
+    GpsNode(topics, gps, _utc_day_s)
+    MagnetometerNode(topics, compass, lambda: runtime.controller.calibration)
+    RobuRoc4Node(topics, base)
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, stop.set)
+    task = asyncio.create_task(runtime.run(), name="runtime")
+    try:
+        await gps.start()
+        await compass.start()
+        try:
+            await base.start()
+        except RobuboxError as e:
+            print(f"altar robot: the vehicle base does not answer: {e}", file=sys.stderr)
+            return 1
+        deadline = loop.time() + FIRST_SAMPLES_TIMEOUT_S
+        while not (topics.gps_position.count and topics.heading.count and topics.velocity.count):
+            if loop.time() > deadline or stop.is_set():
+                missing = [
+                    n
+                    for n, tp in (
+                        ("GPS", topics.gps_position),
+                        ("compass", topics.heading),
+                        ("base", topics.velocity),
+                    )
+                    if not tp.count
+                ]
+                print(f"altar robot: no samples from {', '.join(missing)}", file=sys.stderr)
+                return 1
+            await asyncio.sleep(0.05)
+        server = await runtime.start_server()
+        print(
+            f"altar robot: MCC port open on {config.runtime.listen_host}:{server.port}",
+            flush=True,
+        )
+        await stop.wait()
+        return 0
+    finally:
+        # Stop the vehicle first, then the drivers.
+        runtime.controller.abort()
+        runtime.request_stop()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await task
+        if runtime.server is not None:
+            await runtime.server.close()
+        await base.stop()
+        await gps.stop()
+        await compass.stop()
+        c = runtime.controller
+        log.warning("controller: %d cycles, %d overruns", c.cycles, c.overruns)
