@@ -209,7 +209,7 @@ class OnboardChain:
         alerts: list[StopReason] = []
         # Vehicle feedback counts as lost only once it has been heard (a robot starts silent).
         feedback_age = 0.0 if self._odometry_at_s is None else t_s - self._odometry_at_s
-        if feedback_age > fs.vehicle_feedback_timeout_s:
+        if feedback_age >= fs.vehicle_feedback_timeout_s - 1e-9:
             if not self._vehicle_lost:
                 self._vehicle_lost = True
                 alerts.append(StopReason.VEHICLE_LINK_LOST)
@@ -229,7 +229,7 @@ class OnboardChain:
         # fix waits (zero command) for up to the same limits, then stops.
         in_auto_s = t_s - self._auto_since_s
         reason = check_estimate(
-            min(est.position_age_s, in_auto_s), min(est.heading_age_s, in_auto_s), fs
+            min(est.position_age_s, in_auto_s), min(est.compass_or_heading_age_s, in_auto_s), fs
         )
         if reason is not None:
             return self._stop(t_s, est, reason, alerts)

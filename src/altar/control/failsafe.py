@@ -44,7 +44,7 @@ class FailsafeParams:
     rtk_loss: str = "stop"
     slow_speed_scale: float = 0.25
     #: No odometry from the vehicle base for longer than this → zero command, 0x06.
-    vehicle_feedback_timeout_s: float = 1.0
+    vehicle_feedback_timeout_s: float = 0.5
     #: Stuck: commanded at least this fast (m/s) for stuck_time_s while the estimate says
     #: slower than stuck_speed_mps → stop, 0x02.
     stuck_command_mps: float = 0.3

@@ -148,6 +148,7 @@ class FusionEstimator:
         self._history: deque[_Stored] = deque()
         self._t_position = -math.inf
         self._t_heading = -math.inf
+        self._t_compass = -math.inf  # arrival time of the last accepted compass heading
         self._mode = MODE_NO_FIX
         self._satellites = 0
         self._compass_rejects = 0
@@ -236,6 +237,7 @@ class FusionEstimator:
         self._t = max(fix.t_s, head.t_s)
         self._t_position = fix.t_s
         self._t_heading = head.t_s
+        self._t_compass = head.t_s
         self._mode = fix.position_mode
         self._satellites = fix.satellites
         self._initialised = True
@@ -347,6 +349,7 @@ class FusionEstimator:
             self._compass_rejects = 0
             self.compass_accepted += 1
             self._t_heading = max(self._t_heading, m.t_s)
+            self._t_compass = max(self._t_compass, m.t_s)
         else:
             self._compass_rejects += 1
             self.compass_rejected += 1
@@ -403,7 +406,19 @@ class FusionEstimator:
     def estimate(self, t_s: float) -> FusionEstimate:
         if not self._initialised:
             return FusionEstimate(
-                t_s, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf, math.inf, MODE_NO_FIX, 0, 1.0, 1.0
+                t_s,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                math.inf,
+                math.inf,
+                MODE_NO_FIX,
+                0,
+                compass_age_s=math.inf,
+                yaw_rate_scale=1.0,
+                yaw_rate_scale_sigma=1.0,
             )
         X = self._x
         v = X[IK] * self._v_odo
@@ -424,9 +439,10 @@ class FusionEstimator:
             t_s - self._t_heading,
             self._mode,
             self._satellites,
-            float(X[IS]),
-            math.sqrt(max(P[IS, IS], 0.0)),
-            float(X[IB]),
-            math.sqrt(max(P[IB, IB], 0.0)),
-            math.sqrt(max(P[ITH, ITH], 0.0)),
+            compass_age_s=t_s - self._t_compass,
+            yaw_rate_scale=float(X[IS]),
+            yaw_rate_scale_sigma=math.sqrt(max(P[IS, IS], 0.0)),
+            compass_bias_rad=float(X[IB]),
+            compass_bias_sigma_rad=math.sqrt(max(P[IB, IB], 0.0)),
+            heading_sigma_rad=math.sqrt(max(P[ITH, ITH], 0.0)),
         )

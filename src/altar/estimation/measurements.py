@@ -57,6 +57,14 @@ class Estimate:
     heading_age_s: float
     position_mode: int = MODE_NO_FIX
     satellites: int = 0
+    #: Seconds since the last compass heading the estimator accepted (rejected spikes and
+    #: silence both count); None where it is the same as heading_age_s. The 0x05 failsafe
+    #: reads it: the contract stops the robot when the compass is silent or rejected.
+    compass_age_s: float | None = None
+
+    @property
+    def compass_or_heading_age_s(self) -> float:
+        return self.heading_age_s if self.compass_age_s is None else self.compass_age_s
 
     @property
     def has_position(self) -> bool:
