@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src/altar/control \
         src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure
 
-.PHONY: venv run test lint typecheck pytest bench clean
+.PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
 
 venv: $(STAMP)
 
@@ -24,16 +24,39 @@ lint: venv
 	$(BIN)/ruff check src tests bench
 	$(BIN)/ruff format --check src tests bench
 
+# The shell is type-checked strictly too; only pyserial, pyproj's and playwright's missing stubs
+# are tolerated there.
+SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
+        src/altar/sim src/altar/drivers src/altar/dashboard
+
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
+	$(BIN)/mypy --strict --ignore-missing-imports $(SHELL_MODULES)
 
-pytest: venv
+# Debian's chromium for the dashboard's browser tests: installed with apt only when running as
+# root with apt-get available (as in CI) and missing; elsewhere those tests skip and say why.
+browser:
+	@if [ ! -x /usr/bin/chromium ] && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing chromium for the browser tests"; \
+		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; \
+	fi
+
+# A simulated robot plus the web dashboard; prints the URL to open.
+dashboard: venv
+	$(BIN)/altar demo-web
+
+pytest: venv browser
 	$(BIN)/pytest
 
 test: lint typecheck pytest
 
 bench: venv
 	$(BIN)/python -m bench
+
+# Robustness figures (docs/security.md): 10^6 inputs per decoder, garbage and intruders against
+# the MCC server on loopback. A few minutes on 2 cores; not part of `make test`.
+fuzz: venv
+	$(BIN)/python -m bench.fuzz
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .mypy_cache .ruff_cache out

@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import math
 import socket
+import ssl
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable
@@ -122,8 +123,23 @@ class MccClient:
         keepalive_s: float | None = 1.0,
         status_queue_size: int = 10_000,
         on_system_error: Callable[[int], None] | None = None,
+        ssl: ssl.SSLContext | None = None,
+        server_hostname: str | None = None,
     ) -> MccClient:
-        reader, writer = await asyncio.wait_for(asyncio.open_connection(host, port), timeout_s)
+        """Open a connection; with `ssl` (altar.tls.client_context) over mutual TLS.
+
+        `server_hostname` is the name the robot's certificate must carry (default: `host`);
+        pass `altar.tls.ROBOT_HOSTNAME` when dialling the robot by an address it does not list.
+        """
+        if ssl is None:
+            if server_hostname is not None:
+                raise ValueError("server_hostname needs a TLS context (ssl=...)")
+            opening = asyncio.open_connection(host, port)
+        else:
+            opening = asyncio.open_connection(
+                host, port, ssl=ssl, server_hostname=server_hostname or host
+            )
+        reader, writer = await asyncio.wait_for(opening, timeout_s)
         sock = writer.get_extra_info("socket")
         if sock is not None:
             with contextlib.suppress(OSError):

@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import math
 import socket
+import ssl
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -69,6 +70,8 @@ from altar.protocol.codes import (
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 7310
+#: A TLS client that has not finished its handshake by then is dropped.
+TLS_HANDSHAKE_TIMEOUT_S = 10.0
 
 
 # --------------------------------------------------------------------------- the robot interface
@@ -186,11 +189,18 @@ class _Connection(asyncio.Protocol):
         self.full_since: float | None = None  # wall time the write buffer went over its limit
         self.closing = False
         self.stats = ConnectionStats("?")
+        #: Wall time (monotonic s) of the last bytes from this client: the link-loss watchdog.
+        self.last_heard_wall = time.monotonic()
 
     # -- asyncio callbacks
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         assert isinstance(transport, asyncio.Transport)
         self.transport = transport
+        if not self.server._admit(transport):
+            # A client of the CA that is not on the allowlist: gone before it can send anything.
+            self.closing = True
+            transport.abort()
+            return
         sock = transport.get_extra_info("socket")
         if sock is not None:
             with contextlib.suppress(OSError):
@@ -225,6 +235,7 @@ class _Connection(asyncio.Protocol):
     def data_received(self, data: bytes) -> None:
         if self.closing:
             return
+        self.last_heard_wall = time.monotonic()
         self.stats.bytes_in += len(data)
         self.decoder.feed(data)
         out = bytearray()
@@ -276,6 +287,8 @@ class MccServer:
         buffer_limit_bytes: int = 64 * 1024,
         drop_after_s: float = 5.0,
         send_buffer_bytes: int | None = None,
+        ssl: ssl.SSLContext | None = None,
+        allowed_clients: frozenset[str] | None = None,
     ) -> None:
         if not (time_scale > 0.0 and math.isfinite(time_scale)):
             raise ValueError(f"time_scale must be positive and finite, got {time_scale!r}")
@@ -291,6 +304,15 @@ class MccServer:
         # Optional SO_SNDBUF: a small kernel buffer makes a slow link lose stale statuses
         # instead of queueing seconds of them.
         self.send_buffer_bytes = send_buffer_bytes
+        # TLS (altar.tls.server_context): the handshake requires a client certificate of the CA;
+        # the allowlist (given here, or carried by the context) narrows it to named clients.
+        self.ssl = ssl
+        if allowed_clients is None and ssl is not None:
+            allowed_clients = getattr(ssl, "allowed_clients", None)
+        if allowed_clients is not None and ssl is None:
+            raise ValueError("allowed_clients needs a TLS context (ssl=...)")
+        self.allowed_clients = allowed_clients
+        self.refused_clients = 0
         self.current_tick = 0
         self._connections: list[_Connection] = []
         self._controller: _Connection | None = None
@@ -306,7 +328,12 @@ class MccServer:
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
         self._server = await loop.create_server(
-            lambda: _Connection(self), self.host, self.port, reuse_address=True
+            lambda: _Connection(self),
+            self.host,
+            self.port,
+            reuse_address=True,
+            ssl=self.ssl,
+            ssl_handshake_timeout=TLS_HANDSHAKE_TIMEOUT_S if self.ssl is not None else None,
         )
         sock = self._server.sockets[0]
         self.port = sock.getsockname()[1]
@@ -346,12 +373,33 @@ class MccServer:
         """Counters of the open connections, then of the closed ones."""
         return [c.stats for c in self._connections] + self.closed_stats
 
+    def _admit(self, transport: asyncio.Transport) -> bool:
+        if self.allowed_clients is None:
+            return True
+        from altar.tls import check_allowed  # only TLS servers pay for importing cryptography
+
+        if check_allowed(transport.get_extra_info("ssl_object"), self.allowed_clients):
+            return True
+        self.refused_clients += 1
+        return False
+
     def _forget(self, conn: _Connection) -> None:
         if conn in self._connections:
             self._connections.remove(conn)
             self.closed_stats.append(conn.stats)
         if self._controller is conn:
             self._controller = None
+
+    def controller_silent_s(self) -> float | None:
+        """Wall seconds since the client holding control last sent anything (None: no one
+        holds control). The robot's link-loss failsafe reads it."""
+        if self._controller is None:
+            return None
+        return time.monotonic() - self._controller.last_heard_wall
+
+    def release_control(self) -> None:
+        """Free control for the next commanding client (a lost MCC no longer holds it)."""
+        self._controller = None
 
     def broadcast_error(self, code: SystemErrorCode) -> None:
         """Send a system error to every connected client (even one whose buffer is full)."""

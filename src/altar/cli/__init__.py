@@ -17,9 +17,12 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.nmea_cmd",
     "altar.cli.mcc_cmd",
     "altar.cli.serve_fake_cmd",
+    "altar.cli.keys_cmd",
     "altar.cli.netcalc_cmd",
     "altar.cli.robubox_cmd",
     "altar.cli.robot_cmd",
+    "altar.cli.dashboard_cmd",
+    "altar.cli.demo_web_cmd",
     "altar.cli.acceptance_cmd",
 )
 

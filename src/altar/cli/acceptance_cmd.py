@@ -28,6 +28,11 @@ def register(sub: Any) -> None:
         help="robot clock speed-up (default 5; the emulators use pseudo-terminals)",
     )
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default out/)")
+    p.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="guidance law for both robots (default: the scenarios' own, the worksheets' helmsman)",
+    )
     p.set_defaults(func=run)
 
 
@@ -40,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from altar.runtime.acceptance import run_acceptance
 
     try:
-        return asyncio.run(run_acceptance(Path(args.out), args.time_scale))
+        return asyncio.run(run_acceptance(Path(args.out), args.time_scale, args.controller))
     except (OSError, RuntimeError, TimeoutError) as e:
         print(f"altar acceptance: the test could not run: {e}", file=sys.stderr)
         return 1

@@ -62,6 +62,19 @@ def register(sub: Any) -> None:
     p.add_argument("--host", default=DEFAULT_HOST, help=f"robot address (default {DEFAULT_HOST})")
     p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
     p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the robot")
+    p.add_argument(
+        "--tls",
+        type=Path,
+        metavar="DIR",
+        help="mutual TLS with the key folder of `altar keys` (ca.crt + clients/NAME.*); the "
+        "robot's certificate is checked for the name altar-robot",
+    )
+    p.add_argument(
+        "--tls-name",
+        default="mcc",
+        metavar="NAME",
+        help="client certificate to present, DIR/clients/NAME.crt (default mcc)",
+    )
     msub = p.add_subparsers(dest="mcc_command", metavar="COMMAND", required=True)
 
     wp = msub.add_parser("waypoint", help="add, clear or list waypoints")
@@ -159,7 +172,18 @@ async def _session(
     try:
         if args.mcc_command == "route":
             args.points = read_route(args.file)  # before connecting: a bad file costs nothing
-        client = await MccClient.connect(args.host, args.port, timeout_s=args.timeout)
+        tls: dict[str, Any] = {}
+        if args.tls is not None:
+            from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
+
+            try:
+                tls = {
+                    "ssl": client_context(args.tls, args.tls_name),
+                    "server_hostname": ROBOT_HOSTNAME,
+                }
+            except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+                raise UsageError(f"--tls {args.tls}: {e}") from None
+        client = await MccClient.connect(args.host, args.port, timeout_s=args.timeout, **tls)
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.sim.scenario import ScenarioError, load_scenario
+from altar.tls import TlsError
 
 log = logging.getLogger("altar.robot")
 
@@ -86,6 +87,31 @@ def register(sub: Any) -> None:
         default="stop",
         help="what losing RTK fixed does in auto (default stop)",
     )
+    p.add_argument(
+        "--tls",
+        metavar="DIR",
+        help="serve the MCC over mutual TLS with the keys of `altar keys init DIR`",
+    )
+    p.add_argument(
+        "--allow-client",
+        action="append",
+        metavar="NAME",
+        help="with --tls: only this MCC certificate name (repeatable)",
+    )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow plain TCP on a non-loopback address (anyone on the network "
+        "could read and command the robot)",
+    )
+    p.add_argument(
+        "--max-xte-abort",
+        type=float,
+        default=1.0,
+        metavar="M",
+        help="stop in auto when the cross-track error exceeds M metres after acquisition "
+        "(default 1.0; 0 turns the check off)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
 
@@ -104,6 +130,9 @@ def run(args: argparse.Namespace) -> int:
         from altar.runtime.hardware import run_hardware
 
         return run_hardware(args)
+    if args.allow_client and not args.tls:
+        print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
+        return 2
     if not args.time_scale > 0:
         print(f"altar robot: --time-scale {args.time_scale} must be > 0", file=sys.stderr)
         return 2
@@ -126,6 +155,10 @@ def run(args: argparse.Namespace) -> int:
         controller=args.controller,
         require_rtk_fixed=not args.no_require_rtk,
         rtk_loss=args.rtk_loss,
+        max_xte_abort_m=args.max_xte_abort if args.max_xte_abort > 0 else None,
+        tls_dir=Path(args.tls) if args.tls else None,
+        allowed_clients=frozenset(args.allow_client) if args.allow_client else None,
+        insecure=args.insecure,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))
@@ -142,6 +175,10 @@ async def _serve(robot: Any) -> int:
             loop.add_signal_handler(sig, stop.set)
     try:
         await robot.start()
+    except (ValueError, TlsError) as e:  # the listen policy, or a bad key folder
+        print(f"altar robot: {e}", file=sys.stderr)
+        await robot.stop()
+        return 2
     except (OSError, TimeoutError) as e:
         print(f"altar robot: could not start: {e}", file=sys.stderr)
         await robot.stop()

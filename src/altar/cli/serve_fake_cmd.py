@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import asyncio
 import dataclasses
+import ssl
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from altar.fake_robot import FakeRobot, FakeRobotParams
@@ -51,6 +53,25 @@ def register(sub: Any) -> None:
         default=1.0,
         help="robot seconds per wall second (statuses come this much faster)",
     )
+    p.add_argument(
+        "--tls",
+        type=Path,
+        metavar="DIR",
+        help="serve mutual TLS with the robot certificate of the key folder DIR (`altar keys "
+        "init DIR`); only clients with a certificate of its CA get through the handshake",
+    )
+    p.add_argument(
+        "--allow-client",
+        action="append",
+        metavar="NAME",
+        help="with --tls: accept only these client names (certificate CN; repeatable)",
+    )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow listening on a non-loopback address without TLS (anyone reaching it can "
+        "read and command the robot)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -83,26 +104,49 @@ def _run(args: argparse.Namespace) -> int:
             params = dataclasses.replace(params, start_lat_deg=lat, start_lon_deg=lon)
         if not args.time_scale > 0:
             raise ValueError(f"--time-scale {args.time_scale!r} must be positive")
+        context = _tls_context(args, host)
     except ValueError as e:
         print(f"altar serve-fake: {e}", file=sys.stderr)
         return 2
-    return asyncio.run(_serve(host, port, params, args.time_scale))
+    return asyncio.run(_serve(host, port, params, args.time_scale, context))
 
 
-async def _serve(host: str, port: int, params: FakeRobotParams, scale: float) -> int:
+def _tls_context(args: argparse.Namespace, host: str) -> ssl.SSLContext | None:
+    from altar.tls import TlsError, require_tls_for, server_context
+
+    require_tls_for(host, args.tls, args.insecure)
+    if args.tls is None:
+        if args.allow_client:
+            raise ValueError("--allow-client needs --tls DIR")
+        return None
+    allowed = frozenset(args.allow_client) if args.allow_client else None
+    try:
+        return server_context(args.tls, allowed)
+    except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+        raise ValueError(f"--tls {args.tls}: {e}") from None
+
+
+async def _serve(
+    host: str,
+    port: int,
+    params: FakeRobotParams,
+    scale: float,
+    context: ssl.SSLContext | None = None,
+) -> int:
     t0 = time.monotonic()
 
     def clock() -> float:
         return (time.monotonic() - t0) * scale
 
     robot = FakeRobot(params, clock=clock)
-    server = MccServer(robot, host, port, clock=clock, time_scale=scale)
+    server = MccServer(robot, host, port, clock=clock, time_scale=scale, ssl=context)
     try:
         await server.start()
     except OSError as e:
         print(f"altar serve-fake: cannot listen on {host}:{port}: {e}", file=sys.stderr)
         return 2
-    print(f"altar serve-fake: listening on {host}:{server.port}", flush=True)
+    mode = " (mutual TLS)" if context is not None else ""
+    print(f"altar serve-fake: listening on {host}:{server.port}{mode}", flush=True)
     try:
         await server.serve_forever()
     except asyncio.CancelledError:

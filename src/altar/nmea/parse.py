@@ -79,7 +79,21 @@ def parse_sentence(line: bytes, ohpr_layout: OhprLayout = DEFAULT_LAYOUT) -> Sen
 
 
 def parse_body(body: str, ohpr_layout: OhprLayout = DEFAULT_LAYOUT) -> Sentence:
-    """Parse the checksum-verified text between `$` and `*`."""
+    """Parse the checksum-verified text between `$` and `*`.
+
+    Every failure is an NmeaError: the sentence classes validate themselves with ValueError
+    (a latitude without a longitude, say), which is translated here so one bad line can never
+    escape a decoder as another exception.
+    """
+    try:
+        return _parse_body(body, ohpr_layout)
+    except NmeaError:
+        raise
+    except ValueError as e:
+        raise NmeaError(f"{body[:12]!r}: {e}") from None
+
+
+def _parse_body(body: str, ohpr_layout: OhprLayout) -> Sentence:
     if body.startswith("OHPR "):
         return parse_ohpr(body, ohpr_layout)
     parts = body.split(",")

@@ -12,6 +12,8 @@ from altar.protocol.codec import request_size, response_size, status_size
 from altar.protocol.codes import CommandType, SensorId
 
 TCP_IPV6_HEADER_BYTES = 60
+#: TLS 1.3 record around each write: 5-byte header + 1 content-type byte + 16-byte AEAD tag.
+TLS13_RECORD_OVERHEAD_BYTES = 22
 
 #: Table 7.15, typical rates (kbit/s).
 TYPICAL_KBITPS: dict[str, float] = {
@@ -50,10 +52,16 @@ def case_status_bytes(case: str) -> list[int]:
     return [status_size(s) for s in STATUS_CASES[case]]
 
 
-def status_rate_kbitps(sizes: Sequence[int], rate_hz: float, *, coalesced: bool = False) -> float:
-    """Data rate of periodic statuses (kbit/s): one TCP/IP header per packet, or per tick."""
+def status_rate_kbitps(
+    sizes: Sequence[int], rate_hz: float, *, coalesced: bool = False, record_bytes: int = 0
+) -> float:
+    """Data rate of periodic statuses (kbit/s): one TCP/IP header per packet, or per tick.
+
+    `record_bytes`: extra bytes per segment (TLS13_RECORD_OVERHEAD_BYTES over TLS).
+    """
     headers = 1 if coalesced and sizes else len(sizes)
-    return 8.0 * (headers * TCP_IPV6_HEADER_BYTES + sum(sizes)) * rate_hz / 1000.0
+    per_segment = TCP_IPV6_HEADER_BYTES + record_bytes
+    return 8.0 * (headers * per_segment + sum(sizes)) * rate_hz / 1000.0
 
 
 def exchange_bytes(command: CommandType) -> int:

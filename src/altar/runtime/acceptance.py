@@ -17,12 +17,13 @@ import socket
 import sys
 import time
 from collections import Counter
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 from altar.client import MccClient
+from altar.estimation.select import estimator_for_controller
 from altar.geo import LocalFrame, compass_deg_to_heading_rad, wrap_angle
 from altar.protocol import (
     AimStatus,
@@ -75,6 +76,8 @@ class TestRecord:
     view: MccView = field(default_factory=MccView)
     wall_s: float = 0.0
     metrics: dict[str, object] = field(default_factory=dict)
+    antenna_max_xte_m: float | None = None
+    antenna_steered: bool = True
     notes: list[str] = field(default_factory=list)
 
 
@@ -286,71 +289,80 @@ async def _session(
     return client, mcc, watcher
 
 
-async def test1(out: Path, time_scale: float, calibration: Path) -> TestRecord:
+TestBody = Callable[[Mcc, TestRecord], Awaitable[None]]
+
+
+async def _run_test(
+    name: str,
+    scenario: str,
+    out: Path,
+    time_scale: float,
+    calibration: Path,
+    body: TestBody,
+    controller: str | None,
+) -> TestRecord:
+    """One test: a simulated robot on the scenario's world, logging to out/NAME.csv, and an MCC
+    session running `body`; the robot process ends whatever happens."""
+    with builtin_scenario_path(scenario) as path:
+        record = TestRecord(name.replace("test", "test "), load_scenario(path))
+        law = controller or record.scenario.controller
+        record.antenna_steered = estimator_for_controller(law) == "passthrough"
+        # The worksheets' helmsman swings more than 1 m past the line after its turns (at the
+        # antenna it steers by): the runtime's cross-track abort would stop test 1 midway, so
+        # the reproduction turns it off (see docs/runtime.md).
+        args = ["--scenario", str(path), "--time-scale", str(time_scale), "--max-xte-abort", "0"]
+        args += ["--log", str(out / f"{name}.csv"), "--calibration", str(calibration)]
+        if controller:
+            args += ["--controller", controller]
+        t0 = time.monotonic()
+        async with robot_process(args) as rp:
+            client, mcc, watcher = await _session(rp.port, record, time_scale)
+            try:
+                await body(mcc, record)
+            finally:
+                watcher.cancel()
+                await client.close()
+        record.wall_s = time.monotonic() - t0
+    return record
+
+
+async def _test1_body(mcc: Mcc, record: TestRecord) -> None:
     """Calibrate, drive to the five positions and log them, return, send them, auto, clear."""
-    with builtin_scenario_path("acceptance-test1") as path:
-        record = TestRecord("test 1", load_scenario(path))
-        log = out / "test1.csv"
-        args = [
-            "--scenario",
-            str(path),
-            "--time-scale",
-            str(time_scale),
-            "--log",
-            str(log),
-            "--calibration",
-            str(calibration),
-        ]
-        t0 = time.monotonic()
-        async with robot_process(args) as rp:
-            client, mcc, watcher = await _session(rp.port, record, time_scale)
-            try:
-                await mcc.calibrate()
-                await client.set_mode(2)
-                logged: list[tuple[float, float]] = []
-                for target in record.scenario.waypoints:
-                    await mcc.drive_to(target)
-                    assert record.view.pose is not None
-                    logged.append((record.view.pose.lat_deg, record.view.pose.lon_deg))
-                await mcc.drive_to(mcc.frame.to_local(*logged[0]))
-                await mcc.send_route(record, logged)
-                await mcc.run_route(240.0)
-                await mcc.clear(record)
-            finally:
-                watcher.cancel()
-                await client.close()
-        record.wall_s = time.monotonic() - t0
-    return record
+    await mcc.calibrate()
+    await mcc.client.set_mode(2)
+    logged: list[tuple[float, float]] = []
+    for target in record.scenario.waypoints:
+        await mcc.drive_to(target)
+        assert record.view.pose is not None
+        logged.append((record.view.pose.lat_deg, record.view.pose.lon_deg))
+    await mcc.drive_to(mcc.frame.to_local(*logged[0]))
+    await mcc.send_route(record, logged)
+    await mcc.run_route(240.0)
+    await mcc.clear(record)
 
 
-async def test2(out: Path, time_scale: float, calibration: Path) -> TestRecord:
+async def _test2_body(mcc: Mcc, record: TestRecord) -> None:
     """A fresh robot facing away from the end point: its two waypoints, auto, clear."""
-    with builtin_scenario_path("acceptance-test2") as path:
-        record = TestRecord("test 2", load_scenario(path))
-        log = out / "test2.csv"
-        args = [
-            "--scenario",
-            str(path),
-            "--time-scale",
-            str(time_scale),
-            "--log",
-            str(log),
-            "--calibration",
-            str(calibration),
-        ]
-        t0 = time.monotonic()
-        async with robot_process(args) as rp:
-            client, mcc, watcher = await _session(rp.port, record, time_scale)
-            try:
-                points = [mcc.frame.to_latlon(x, y) for x, y in record.scenario.waypoints]
-                await mcc.send_route(record, points)
-                await mcc.run_route(120.0)
-                await mcc.clear(record)
-            finally:
-                watcher.cancel()
-                await client.close()
-        record.wall_s = time.monotonic() - t0
-    return record
+    points = [mcc.frame.to_latlon(x, y) for x, y in record.scenario.waypoints]
+    await mcc.send_route(record, points)
+    await mcc.run_route(120.0)
+    await mcc.clear(record)
+
+
+async def test1(
+    out: Path, time_scale: float, calibration: Path, controller: str | None = None
+) -> TestRecord:
+    return await _run_test(
+        "test1", "acceptance-test1", out, time_scale, calibration, _test1_body, controller
+    )
+
+
+async def test2(
+    out: Path, time_scale: float, calibration: Path, controller: str | None = None
+) -> TestRecord:
+    return await _run_test(
+        "test2", "acceptance-test2", out, time_scale, calibration, _test2_body, controller
+    )
 
 
 def auto_part(tr: Trajectory) -> Trajectory:
@@ -387,6 +399,12 @@ def evaluate(record: TestRecord, out: Path, name: str) -> None:
         return
     scoring = score(tr, route, math.inf)
     record.metrics = scoring.metrics
+    # r.1 as the worksheets measured it too, at the GPS antenna — meaningful where the robot
+    # steers (and the MCC logged positions) by the antenna: the worksheets' pass-through chain.
+    if record.antenna_steered:
+        ant = score(antenna_track(tr, record.scenario.sensors.gps_antenna_m), route, math.inf)
+        value = ant.metrics.get("max_xte_m")
+        record.antenna_max_xte_m = float(value) if isinstance(value, int | float) else None
     t_start = tr.t[0]
     wall0 = record.view.first_wall.get("aim", 0.0)
     aims = []
@@ -408,14 +426,9 @@ def _mm(v: object) -> str:
     return "n/a" if not isinstance(v, int | float) else f"{v * 1000:.0f} mm"
 
 
-def antenna_max_xte(record: TestRecord, out: Path, name: str) -> float | None:
-    """r.1 as the worksheets measured it: at the GPS antenna, not the centre of the vehicle."""
-    frame = LocalFrame.at(*record.scenario.origin)
-    route = [frame.to_local(lat, lon) for lat, lon in record.waypoints_sent]
-    tr = auto_part(Trajectory.read_csv(out / f"{name}.csv"))
-    if len(tr) == 0 or len(route) < 2:
-        return None
-    ax, ay = record.scenario.sensors.gps_antenna_m
+def antenna_track(tr: Trajectory, antenna_m: tuple[float, float]) -> Trajectory:
+    """The GPS antenna's true track (the lever arm applied to the centre's pose)."""
+    ax, ay = antenna_m
     ant = Trajectory()
     for i in range(len(tr)):
         c, s = math.cos(tr.heading[i]), math.sin(tr.heading[i])
@@ -431,13 +444,10 @@ def antenna_max_xte(record: TestRecord, out: Path, name: str) -> float | None:
             tr.segment[i],
             tr.mode[i],
         )
-    value = score(ant, route, math.inf).metrics.get("max_xte_m")
-    return float(value) if isinstance(value, int | float) else None
+    return ant
 
 
-def table_8_1(
-    t1: TestRecord, t2: TestRecord, time_scale: float, antenna: tuple[float | None, float | None]
-) -> str:
+def table_8_1(t1: TestRecord, t2: TestRecord, time_scale: float) -> str:
     m1, m2 = t1.metrics, t2.metrics
 
     def ok(flag: bool) -> str:
@@ -446,6 +456,9 @@ def table_8_1(
     def num(m: dict[str, object], key: str) -> float:
         v = m.get(key)
         return float(v) if isinstance(v, int | float) else math.inf
+
+    def at_antenna(t: TestRecord, note: str) -> str:
+        return f", {_mm(t.antenna_max_xte_m)} at the GPS antenna{note}" if t.antenna_steered else ""
 
     def unacquired(m: dict[str, object]) -> str:
         segs = m.get("segments")
@@ -487,10 +500,10 @@ def table_8_1(
             "Deviate less than 55 mm from line segment.",
             ok(r1 <= 0.055),
             [
-                f"test 1: {_mm(m1.get('max_xte_m'))} at the true centre{unacquired(m1)}, "
-                f"{_mm(antenna[0])} at the GPS antenna (how 8.2 measured it)",
-                f"test 2: {_mm(m2.get('max_xte_m'))} at the true centre{unacquired(m2)}, "
-                f"{_mm(antenna[1])} at the GPS antenna",
+                f"test 1: {_mm(m1.get('max_xte_m'))} at the true centre{unacquired(m1)}"
+                + at_antenna(t1, " (where 8.2 measured it)"),
+                f"test 2: {_mm(m2.get('max_xte_m'))} at the true centre{unacquired(m2)}"
+                + at_antenna(t2, ""),
             ],
         ),
         (
@@ -546,24 +559,24 @@ def table_8_1(
     return "\n".join(lines)
 
 
-async def run_acceptance(out: Path, time_scale: float) -> int:
+async def run_acceptance(out: Path, time_scale: float, controller: str | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     calibration = out / "calibration.toml"
     calibration.unlink(missing_ok=True)  # appendix B calibrates afresh
     t0 = time.monotonic()
+    law = controller or "the scenarios' helmsman"
     print(
-        f"Acceptance test (appendix B) on simulated robots at {time_scale:g}× real time …",
+        f"Acceptance test (appendix B) on simulated robots at {time_scale:g}× real time, {law} …",
         flush=True,
     )
-    r1 = await test1(out, time_scale, calibration)
+    r1 = await test1(out, time_scale, calibration, controller)
     print(f"  test 1 ran in {r1.wall_s:.1f} s wall", flush=True)
-    r2 = await test2(out, time_scale, calibration)
+    r2 = await test2(out, time_scale, calibration, controller)
     print(f"  test 2 ran in {r2.wall_s:.1f} s wall", flush=True)
     evaluate(r1, out, "test1")
     evaluate(r2, out, "test2")
     print()
-    antenna = (antenna_max_xte(r1, out, "test1"), antenna_max_xte(r2, out, "test2"))
-    print(table_8_1(r1, r2, time_scale, antenna))
+    print(table_8_1(r1, r2, time_scale))
     for r in (r1, r2):
         for note in r.notes:
             print(f"note ({r.name}): {note}")

@@ -51,13 +51,14 @@ _SCHEMA: dict[str, set[str]] = {
         "rtk_loss",
         "position_bridge_s",
         "heading_timeout_s",
+        "max_xte_abort_m",
     },
     "gps": {"port", "baudrate", "mb100_port", "rate_hz", "listen_only"},
     "compass": {"port", "baudrate", "rate_hz", "listen_only"},
     "base": {"host", "port", "wheel_factor"},
     "vehicle": {"antenna_m"},
     "calibration": {"file"},
-    "server": {"listen"},
+    "server": {"listen", "tls", "allow_clients", "insecure"},
 }
 
 
@@ -115,6 +116,7 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             heading_timeout_s=float(_get(c, "heading_timeout_s", (int, float), 0.5, where)),
             require_rtk_fixed=bool(_get(c, "require_rtk_fixed", bool, True, where)),
             rtk_loss=str(_get(c, "rtk_loss", str, "stop", where)),
+            max_xte_abort_m=float(_get(c, "max_xte_abort_m", (int, float), 1.0, where)) or None,
         )
         speed_scale = float(_get(c, "speed_scale", (int, float), 1.0, where))
         if not 0 < speed_scale <= 1:
@@ -132,6 +134,9 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
         host, _, port = listen.rpartition(":")
         if not host or not port.isdigit():
             raise fail("server.listen", f"{listen!r} is not HOST:PORT")
+        sv = t["server"]
+        tls = _get(sv, "tls", str, None, source + ": server")
+        allow = _get(sv, "allow_clients", list, None, source + ": server")
         runtime = RuntimeConfig(
             planner=planner,
             controller=str(_get(c, "name", str, "default", where)),
@@ -142,6 +147,9 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             calibration_path=(base_dir / cal),
             listen_host=host,
             listen_port=int(port),
+            tls_dir=(base_dir / tls) if tls else None,
+            allowed_clients=frozenset(str(a) for a in allow) if allow else None,
+            insecure=bool(_get(sv, "insecure", bool, False, source + ": server")),
         )
         g, k = t["gps"], t["compass"]
         if "port" not in g or "port" not in k:

@@ -139,6 +139,7 @@ class ControllerNode:
         topics.battery.subscribe(self._on_battery)
         topics.iocard.subscribe(self._on_iocard)
         self._battery_low = False
+        self._stop_after_route = False
         self._bumper = False
         self.gamepad_override = False
         planner.on_cleared = self._on_route_cleared
@@ -195,20 +196,19 @@ class ControllerNode:
         self.calibration = cal
         self._store_calibration(cal)
         self._calibration_mode = None
+        # The heading the estimator saw jumps by the new offset: start it afresh.
+        self.chain.estimator.reset()
         log.info("calibration: heading offset %.2f° stored; mode 2", offset_deg)
         self.chain.set_mode(MODE_MANUAL)
         self.topics.control_mode.publish(ControlMode(MODE_MANUAL), self._clock())
 
     def _on_heading(self, msg: Heading) -> None:
         self._last_heading = msg
-        if self.calibration is None or self.mode == MODE_CALIBRATION:
-            # Uncalibrated (or calibrating, eq. 6.2): no heading the controller may steer by.
-            return
+        # Eq. 6.2: the offset is added once it is known. Uncalibrated, the estimator still gets
+        # the raw heading so the robot can report a pose and be driven by hand (auto is refused).
+        offset = self.calibration.heading_offset_rad if self.calibration is not None else 0.0
         self.chain.on_heading(
-            HeadingMeasurement(
-                msg.t_rx_s, msg.heading_mag_rad + self.calibration.heading_offset_rad
-            ),
-            msg.t_rx_s,
+            HeadingMeasurement(msg.t_rx_s, msg.heading_mag_rad + offset), msg.t_rx_s
         )
 
     def _on_velocity(self, msg: Roc4Velocity) -> None:
@@ -240,6 +240,13 @@ class ControllerNode:
             else:
                 log.warning("gamepad released: the robot's commands act again")
 
+    def link_lost(self, finish_route: bool) -> None:
+        """The controlling MCC went silent: hold now, or finish the route in auto and then."""
+        if finish_route and self.mode == MODE_AUTO and self.chain.route.active_segment():
+            self._stop_after_route = True
+            return
+        self._trip(StopReason.SAFETY_STOP, "MCC link lost")
+
     def _trip(self, reason: StopReason, detail: str) -> None:
         """Stop at once (not at the next cycle) and report the cause, then 0x08."""
         for code in self.chain.trip(reason, detail):
@@ -259,6 +266,7 @@ class ControllerNode:
                 return REFUSED, "auto needs RTK fixed (require_rtk_fixed is on)"
         self.chain.set_mode(mode)
         self._last_drive_wall = None
+        self._stop_after_route = False
         if mode == MODE_CALIBRATION:
             self._calibration_mode = CalibrationMode()
             self.calibration_warning = None
@@ -315,6 +323,9 @@ class ControllerNode:
         for code in out.alerts:
             log.warning("failsafe: system error 0x%02x (%s)", code.value, code.name)
             self.raise_alert(code)
+        if self._stop_after_route and (out.route_finished or self.mode != MODE_AUTO):
+            self._stop_after_route = False
+            self._trip(StopReason.SAFETY_STOP, "MCC link lost: route finished")
         if out.stop_reason is not None:
             self.topics.control_mode.publish(ControlMode(MODE_MANUAL), t)
         self.last_output = out

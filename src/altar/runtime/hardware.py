@@ -19,6 +19,7 @@ from altar.runtime.clock import WallClock
 from altar.runtime.config import ConfigError, RobotConfig, load_robot_config
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.runtime import Runtime, default_estimator
+from altar.tls import TlsError
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +42,7 @@ def run_hardware(args: argparse.Namespace) -> int:
     config = replace(config, runtime=runtime_config)
     try:
         return asyncio.run(_run(config))
-    except (CalibrationError, ValueError) as e:
+    except (CalibrationError, ValueError, TlsError) as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
 
@@ -53,6 +54,7 @@ def _utc_day_s() -> float:
 async def _run(config: RobotConfig) -> int:
     clock = WallClock()
     runtime = Runtime(config.runtime, clock, estimator_factory=default_estimator)
+    runtime.check_listen_policy()  # before touching any device
     topics = runtime.topics
     gps = Mb100Driver(
         Mb100Config(

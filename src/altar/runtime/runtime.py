@@ -69,6 +69,21 @@ class RuntimeConfig:
     calibration_path: Path | None = None
     listen_host: str = "127.0.0.1"
     listen_port: int = 7310
+    #: Mutual TLS on the MCC link (docs/security.md): the key folder of `altar keys init`, and
+    #: optionally the client names allowed in. None: plain TCP (loopback only, unless insecure).
+    tls_dir: Path | None = None
+    allowed_clients: frozenset[str] | None = None
+    insecure: bool = False
+    #: The controlling MCC counts as lost after this many WALL seconds without a packet from it;
+    #: "hold" stops the robot, "continue" finishes the route and then stops.
+    link_timeout_s: float = 5.0
+    link_loss: str = "hold"
+
+    def __post_init__(self) -> None:
+        if self.link_loss not in ("hold", "continue"):
+            raise ValueError(f"link_loss {self.link_loss!r} is not 'hold' or 'continue'")
+        if not self.link_timeout_s > 0:
+            raise ValueError(f"link_timeout_s {self.link_timeout_s!r} must be > 0 s")
 
 
 def load_calibration_file(path: Path | None) -> CompassCalibration | None:
@@ -141,16 +156,44 @@ class Runtime:
         tmp.replace(path)  # atomic: a crash never leaves half a calibration file
         log.info("calibration stored in %s", path)
 
+    def check_listen_policy(self) -> None:
+        """Refuse (ValueError) a non-loopback MCC address without TLS unless insecure."""
+        from altar.tls import require_tls_for
+
+        c = self.config
+        require_tls_for(c.listen_host, c.tls_dir, c.insecure)
+
     async def start_server(self) -> MccServer:
+        c = self.config
+        self.check_listen_policy()
+        ssl_context = None
+        if c.tls_dir is not None:
+            from altar.tls import server_context
+
+            ssl_context = server_context(c.tls_dir, c.allowed_clients)
         self.server = MccServer(
             self.robot,
-            self.config.listen_host,
-            self.config.listen_port,
+            c.listen_host,
+            c.listen_port,
             clock=self.clock.now,
             time_scale=self.clock.time_scale,
+            ssl=ssl_context,
         )
         await self.server.start()
         return self.server
+
+    def _watch_link(self) -> None:
+        """The link-loss failsafe: a controlling MCC silent for link_timeout_s (wall) is lost;
+        control is released to the next client and the robot holds (or finishes the route)."""
+        server = self.server
+        if server is None:
+            return
+        silent = server.controller_silent_s()
+        if silent is None or silent <= self.config.link_timeout_s:
+            return
+        server.release_control()
+        log.warning("MCC link lost: no packet for %.1f s; control released", silent)
+        self.controller.link_lost(finish_route=self.config.link_loss == "continue")
 
     def request_stop(self) -> None:
         self._stop.set()
@@ -170,6 +213,7 @@ class Runtime:
                 await asyncio.sleep(0)
                 await asyncio.sleep(0)
                 self.controller.step()
+                self._watch_link()
                 self.ticks += 1
                 next_wall += wall_period
                 delay = next_wall - time.monotonic()

@@ -64,6 +64,10 @@ class SimulatedRobotOptions:
     controller: str | None = None
     require_rtk_fixed: bool = True
     rtk_loss: str = "stop"
+    max_xte_abort_m: float | None = 1.0
+    tls_dir: Path | None = None
+    allowed_clients: frozenset[str] | None = None
+    insecure: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -95,6 +99,7 @@ class SimulatedRobot:
             RuntimeConfig().failsafe,
             require_rtk_fixed=options.require_rtk_fixed,
             rtk_loss=options.rtk_loss,
+            max_xte_abort_m=options.max_xte_abort_m,
         )
         self.config = RuntimeConfig(
             planner=PlannerConfig(origin=sc.origin),
@@ -105,6 +110,9 @@ class SimulatedRobot:
             calibration_path=cal_path,
             listen_host=options.listen_host,
             listen_port=options.listen_port,
+            tls_dir=options.tls_dir,
+            allowed_clients=options.allowed_clients,
+            insecure=options.insecure,
         )
         self.runtime = Runtime(
             self.config,
@@ -173,6 +181,7 @@ class SimulatedRobot:
 
     async def start(self) -> None:
         o = self.options
+        self.runtime.check_listen_policy()  # before any device is touched
         if o.log_path is not None:
             self._log_file = open(o.log_path, "w", newline="", encoding="ascii")  # noqa: SIM115
             self._log = csv.writer(self._log_file, lineterminator="\n")

@@ -12,15 +12,10 @@ from dataclasses import dataclass, replace
 
 from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
 from altar.control.failsafe import FailsafeParams, StopReason
-from altar.estimation.measurements import (
-    HeadingMeasurement,
-    OdometryMeasurement,
-    PositionMeasurement,
-)
 from altar.estimation.select import estimator_for_controller, make_estimator
-from altar.geo import compass_deg_to_heading_rad
 from altar.guidance.registry import make_controller
 from altar.planning.route import Route
+from altar.sim.run import feed_measurements
 from altar.sim.scenario import Scenario, parse_scenario
 from altar.sim.world import World
 from altar.vehicle.params import ROBUROC4
@@ -105,7 +100,7 @@ def measure(fault: str) -> FailsafeFigure:
         if step % CONTROL_EVERY == 0:
             if faulty and x_fault == 0.0:
                 x_fault, v_fault = world.state.x_m, world.true_speeds()[0]
-            _feed(world, chain, t, k, odometry=not (faulty and fault == "vehicle"))
+            feed_measurements(world, chain, k, odometry=not (faulty and fault == "vehicle"))
             tripped: tuple[StopReason, ...] = ()
             if faulty and chain.safety_stop is None and reaction is None:
                 late = t - FAULT_AT_S
@@ -139,31 +134,6 @@ def measure(fault: str) -> FailsafeFigure:
         step += 1
     distance = world.state.x_m - x_fault if reaction is not None else None
     return FailsafeFigure(fault, reaction, distance, v_fault, tuple(codes))
-
-
-def _feed(world: World, chain: OnboardChain, t: float, k: float, *, odometry: bool) -> None:
-    for fix in world.pop_gps():
-        chain.on_position(
-            PositionMeasurement(
-                fix.t_fix_s,
-                fix.x_m,
-                fix.y_m,
-                fix.speed_mps,
-                compass_deg_to_heading_rad(fix.course_deg),
-                fix.position_mode,
-                fix.satellites,
-            ),
-            fix.t_arrival_s,
-        )
-    for r in world.pop_compass():
-        chain.on_heading(
-            HeadingMeasurement(r.t_s, compass_deg_to_heading_rad(r.heading_deg)), r.t_s
-        )
-    if odometry:
-        o = world.odometry()
-        chain.on_odometry(
-            OdometryMeasurement(o.t_s, o.v_left_base_mps * k, o.v_right_base_mps * k), t
-        )
 
 
 def braking_distance_m(v_mps: float) -> float:

@@ -32,8 +32,9 @@ def write_plots(result: SimResult, scoring: Scoring, out_dir: str | Path) -> lis
     for i, p in enumerate(wps):
         ax.annotate(str(i + 1), p, textcoords="offset points", xytext=(5, 5))
     ax.plot(tr.x, tr.y, "b-", lw=1.2, label="vehicle (true centre)")
-    aims = [a for a in result.aims[::5] if a.aim_x_m is not None]
-    ax.plot([a.aim_x_m for a in aims], [a.aim_y_m for a in aims], "r.", ms=3, label="aiming point")
+    aims = [(a.aim_x_m, a.aim_y_m) for a in result.aims[::5]]
+    points = [(x, y) for x, y in aims if x is not None and y is not None]
+    ax.plot([p[0] for p in points], [p[1] for p in points], "r.", ms=3, label="aiming point")
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_aspect("equal")

@@ -156,7 +156,11 @@ def simulate(
     return result
 
 
-def _control_cycle(world: World, chain: OnboardChain, t: float, wheel_factor: float) -> ChainOutput:
+def feed_measurements(
+    world: World, chain: OnboardChain, wheel_factor: float, *, odometry: bool = True
+) -> None:
+    """Hand the chain what has arrived since the last cycle: fixes, compass readings, odometry
+    (converted with the robot's configured wheel factor)."""
     for fix in world.pop_gps():
         chain.on_position(
             PositionMeasurement(
@@ -174,14 +178,19 @@ def _control_cycle(world: World, chain: OnboardChain, t: float, wheel_factor: fl
         chain.on_heading(
             HeadingMeasurement(r.t_s, compass_deg_to_heading_rad(r.heading_deg)), r.t_s
         )
-    odo = world.odometry()
-    chain.on_odometry(
-        OdometryMeasurement(
-            odo.t_s, odo.v_left_base_mps * wheel_factor, odo.v_right_base_mps * wheel_factor
-        ),
-        odo.t_s,
-    )
+    if odometry:
+        odo = world.odometry()
+        chain.on_odometry(
+            OdometryMeasurement(
+                odo.t_s, odo.v_left_base_mps * wheel_factor, odo.v_right_base_mps * wheel_factor
+            ),
+            odo.t_s,
+        )
+
+
+def _control_cycle(world: World, chain: OnboardChain, t: float, wheel_factor: float) -> ChainOutput:
+    feed_measurements(world, chain, wheel_factor)
     return chain.step(t)
 
 
-__all__ = ["DYNAMICS_DT_S", "AimSample", "SimResult", "simulate"]
+__all__ = ["DYNAMICS_DT_S", "AimSample", "SimResult", "feed_measurements", "simulate"]

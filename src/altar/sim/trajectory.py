@@ -89,8 +89,8 @@ class Trajectory:
                 if len(row) != len(COLUMNS):
                     raise ValueError(f"{path}:{n}: expected {len(COLUMNS)} cells, got {len(row)}")
                 try:
-                    vals = [float(c) for c in row[:8]]
-                    tr.append(*vals, int(row[8]), int(row[9]))  # type: ignore[arg-type]
+                    t, x, y, h, v, w, vl, vr = (float(c) for c in row[:8])
+                    tr.append(t, x, y, h, v, w, vl, vr, int(row[8]), int(row[9]))
                 except ValueError:
                     raise ValueError(f"{path}:{n}: a cell is not numeric: {row!r}") from None
         return tr

@@ -1,0 +1,90 @@
+"""`altar dashboard`: web mission control for one robot (docs/dashboard.md)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import sys
+from pathlib import Path
+from typing import Any
+
+DEFAULT_LISTEN = "127.0.0.1:8080"
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "dashboard",
+        help="web mission control: live map, route editing, telemetry and abort in a browser",
+        description=(
+            "Connects to a robot as an MCC client (protocol v1, docs/protocol.md) and serves one "
+            "web page: a map of the field in local metres with the route, the vehicle and its "
+            "trail; mode, RTK, battery, speeds and cross-track panels; route editing, mode "
+            "changes, hold-to-drive and an always-visible Abort. The page needs no internet. "
+            "The link to the robot reconnects with backoff; the page is served at once. "
+            "Stop with Ctrl-C."
+        ),
+    )
+    p.add_argument(
+        "--robot",
+        required=True,
+        metavar="HOST:PORT",
+        help="the robot's MCC address (e.g. 127.0.0.1:7310 for `altar robot` or serve-fake)",
+    )
+    p.add_argument(
+        "--listen",
+        default=DEFAULT_LISTEN,
+        metavar="HOST:PORT",
+        help=f"where the web page is served (default {DEFAULT_LISTEN}; port 0 = any free). "
+        "A wider bind than 127.0.0.1 lets anyone on the network drive the robot.",
+    )
+    p.add_argument(
+        "--origin",
+        metavar="LAT,LON",
+        help="origin of the map's local metres (default: the robot's first waypoint, else its "
+        "first pose)",
+    )
+    p.add_argument(
+        "--tls",
+        type=Path,
+        metavar="DIR",
+        help="mutual TLS to the robot with the key folder of `altar keys` (docs/security.md)",
+    )
+    p.add_argument(
+        "--tls-name",
+        default="mcc",
+        metavar="NAME",
+        help="client certificate to present, DIR/clients/NAME.crt (default mcc)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from altar.dashboard.app import Dashboard
+    from altar.dashboard.serve import parse_hostport, parse_latlon, serve
+
+    try:
+        robot = parse_hostport(args.robot, "--robot")
+        listen = parse_hostport(args.listen, "--listen")
+        origin = parse_latlon(args.origin, "--origin") if args.origin else None
+        tls: dict[str, Any] = {}
+        if args.tls is not None:
+            from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
+
+            try:
+                tls = {"ssl": client_context(args.tls, args.tls_name)}
+            except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+                raise ValueError(f"--tls {args.tls}: {e}") from None
+            tls["server_hostname"] = ROBOT_HOSTNAME
+    except ValueError as e:
+        print(f"altar dashboard: {e}", file=sys.stderr)
+        return 2
+    dashboard = Dashboard(*robot, origin=origin, **tls)
+
+    def ready(url: str) -> None:
+        print(f"altar dashboard: {url} (robot {robot[0]}:{robot[1]})", flush=True)
+
+    try:
+        return asyncio.run(serve(dashboard, *listen, ready))
+    except OSError as e:
+        print(f"altar dashboard: {e}", file=sys.stderr)
+        return 2
