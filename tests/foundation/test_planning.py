@@ -79,3 +79,21 @@ def test_segment_geometry_and_capacity():
     assert s.cross_track_m(3, 1) == pytest.approx(1) and s.cross_track_m(3, -2) == pytest.approx(-2)
     with pytest.raises(ValueError, match="not finite"):
         r.add(math.nan, 0)
+
+
+def test_hairpin_change_point_stays_within_the_next_segments_first_half():
+    # A 170° turn onto a 4.8 m leg: 5.4's x (capped at half of this 10.5 m segment) would put
+    # the change point beyond the whole next segment.
+    r = Route()
+    for p in [
+        (0.0, 0.0),
+        (10.5, 0.0),
+        (10.5 - 4.8 * math.cos(math.radians(10)), 4.8 * math.sin(math.radians(10))),
+    ]:
+        r.add(*p)
+    s = r.active_segment()
+    assert s.next_angle_rad == pytest.approx(math.radians(10))
+    assert s.change_distance_m == pytest.approx(4.8 / 2 / math.cos(math.radians(10)))
+    nxt = r.next_segment()
+    change_point = (10.5 - s.change_distance_m, 0.0)
+    assert nxt.along_track_remaining_m(*change_point) == pytest.approx(2.4)

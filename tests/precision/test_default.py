@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import Phase, given, settings
+from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 
 from altar.guidance.registry import make_controller, resolve
@@ -119,6 +119,11 @@ def _route(points: list[tuple[float, float]], slip: float, seed: int) -> dict[st
     ),
     slip=st.floats(0.0, 0.3),
     seed=st.integers(0, 1000),
+)
+@example(  # found by CI: a 170° hairpin onto a 4.8 m last leg once "finished" at the turn
+    legs=[(8.027541641551235, -111.38144618055301), (10.548597281002, 0.4), (4.8199, -170.0)],
+    slip=0.09899893944865783,
+    seed=267,
 )
 @settings(max_examples=6, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate])
 def test_no_reversals_on_random_routes(

@@ -8,8 +8,10 @@ leaves that polyline, as pure pursuit defines it (the farthest intersection ahea
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-from altar.guidance.base import RouteView
+from altar.estimation.measurements import Estimate
+from altar.guidance.base import Command, Diagnostics, RouteView
 from altar.planning.route import Segment
 
 Point = tuple[float, float]
@@ -98,3 +100,62 @@ def pursuit_curvature(forward_m: float, left_m: float, lookahead_m: float) -> fl
     if forward_m < 0.0:
         return math.copysign(2.0 / max(lookahead_m, 1e-3), left_m if left_m != 0.0 else 1.0)
     return 2.0 * left_m / d2
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentState:
+    """Where the vehicle is on the active segment, as every baseline needs it (m)."""
+
+    segment: Segment
+    position: Point
+    remaining_m: float  # along-track distance left to the end
+    distance_m: float  # straight-line distance to the end
+    cross_track_m: float
+
+
+def segment_state(route: RouteView, estimate: Estimate) -> SegmentState | None:
+    seg = route.segment
+    if seg is None:
+        return None
+    pos = (estimate.x_m, estimate.y_m)
+    return SegmentState(
+        seg,
+        pos,
+        seg.along_track_remaining_m(*pos),
+        math.hypot(seg.end[0] - pos[0], seg.end[1] - pos[1]),
+        seg.cross_track_m(*pos),
+    )
+
+
+def finished(state: SegmentState, stop_tolerance_m: float) -> Command | None:
+    """The stopping rule at the last waypoint (as the helmsman's): stop once this close."""
+    if state.segment.is_last and state.remaining_m <= stop_tolerance_m:
+        return Command(0.0, 0.0, Diagnostics(state.cross_track_m, state.distance_m), finished=True)
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class Pursuit:
+    """Pure pursuit's geometry: the look-ahead, its point, the curvature that reaches it."""
+
+    lookahead_m: float
+    aim: Point
+    forward_m: float
+    left_m: float
+    curvature_per_m: float
+
+
+def pursue(
+    route: RouteView,
+    state: SegmentState,
+    heading_rad: float,
+    speed_mps: float,
+    lookahead_time_s: float,
+    min_lookahead_m: float,
+    max_lookahead_m: float,
+) -> Pursuit:
+    """Look-ahead L = clamp(t·v, L_min, L_max), its point on the route and κ = 2y/L²."""
+    look = min(max_lookahead_m, max(min_lookahead_m, lookahead_time_s * speed_mps))
+    aim = lookahead_point(route, state.position, look)
+    fwd, left = lateral_in_vehicle(state.position, heading_rad, aim)
+    return Pursuit(look, aim, fwd, left, pursuit_curvature(fwd, left, look))

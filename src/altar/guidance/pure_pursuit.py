@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from altar.control.p_control import HelmsmanGains, distance_controller
 from altar.estimation.measurements import Estimate
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
-from altar.guidance.carrot import lateral_in_vehicle, lookahead_point, pursuit_curvature
+from altar.guidance.carrot import finished, pursue, segment_state
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,24 +42,33 @@ class PurePursuit:
         """Stateless."""
 
     def step(self, t_s: float, estimate: Estimate, route: RouteView) -> Command:
-        seg = route.segment
-        if seg is None:
+        state = segment_state(route, estimate)
+        if state is None:
             return STOP
         p = self.params
-        pos = (estimate.x_m, estimate.y_m)
-        remaining = seg.along_track_remaining_m(*pos)
-        dist = math.hypot(seg.end[0] - pos[0], seg.end[1] - pos[1])
-        xte = seg.cross_track_m(*pos)
-        if seg.is_last and remaining <= p.stop_tolerance_m:
-            return Command(0.0, 0.0, Diagnostics(xte, dist), finished=True)
+        done = finished(state, p.stop_tolerance_m)
+        if done is not None:
+            return done
         v_now = max(0.0, estimate.v_mps)
-        look = min(p.max_lookahead_m, max(p.min_lookahead_m, p.lookahead_time_s * v_now))
-        aim = lookahead_point(route, pos, look)
-        fwd, left = lateral_in_vehicle(pos, estimate.heading_rad, aim)
-        kappa = pursuit_curvature(fwd, left, look)
-        v = distance_controller(dist, p.gains, route.speed_scale)
+        pp = pursue(
+            route,
+            state,
+            estimate.heading_rad,
+            v_now,
+            p.lookahead_time_s,
+            p.min_lookahead_m,
+            p.max_lookahead_m,
+        )
+        v = distance_controller(state.distance_m, p.gains, route.speed_scale)
         w_cap = route.speed_scale * p.gains.max_angular_radps
-        omega = max(-w_cap, min(w_cap, max(v_now, 0.3) * kappa))
-        diag = Diagnostics(xte, dist, math.atan2(left, fwd), aim[0], aim[1])
-        advance = not seg.is_last and remaining <= seg.change_distance_m
+        omega = max(-w_cap, min(w_cap, max(v_now, 0.3) * pp.curvature_per_m))
+        diag = Diagnostics(
+            state.cross_track_m,
+            state.distance_m,
+            math.atan2(pp.left_m, pp.forward_m),
+            pp.aim[0],
+            pp.aim[1],
+        )
+        seg = state.segment
+        advance = not seg.is_last and state.remaining_m <= seg.change_distance_m
         return Command(v, omega, diag, advance=advance)

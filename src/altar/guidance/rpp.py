@@ -15,12 +15,7 @@ from dataclasses import dataclass
 
 from altar.estimation.measurements import Estimate
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
-from altar.guidance.carrot import (
-    closer_to_next,
-    lateral_in_vehicle,
-    lookahead_point,
-    pursuit_curvature,
-)
+from altar.guidance.carrot import closer_to_next, finished, pursue, segment_state
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,31 +70,43 @@ class RegulatedPurePursuit:
         """Stateless."""
 
     def step(self, t_s: float, estimate: Estimate, route: RouteView) -> Command:
-        seg = route.segment
-        if seg is None:
+        state = segment_state(route, estimate)
+        if state is None:
             return STOP
         p = self.params
-        pos = (estimate.x_m, estimate.y_m)
-        remaining = seg.along_track_remaining_m(*pos)
-        dist = math.hypot(seg.end[0] - pos[0], seg.end[1] - pos[1])
-        xte = seg.cross_track_m(*pos)
-        if seg.is_last and remaining <= p.xy_goal_tolerance:
-            return Command(0.0, 0.0, Diagnostics(xte, dist), finished=True)
+        done = finished(state, p.xy_goal_tolerance)
+        if done is not None:
+            return done
         v_now = max(0.0, estimate.v_mps)
-        look = min(p.max_lookahead_dist, max(p.min_lookahead_dist, p.lookahead_time * v_now))
-        aim = lookahead_point(route, pos, look)
-        fwd, left = lateral_in_vehicle(pos, estimate.heading_rad, aim)
-        kappa = pursuit_curvature(fwd, left, look)
+        pp = pursue(
+            route,
+            state,
+            estimate.heading_rad,
+            v_now,
+            p.lookahead_time,
+            p.min_lookahead_dist,
+            p.max_lookahead_dist,
+        )
+        kappa = pp.curvature_per_m
         v_des = p.desired_linear_vel * route.speed_scale
         v = curvature_constraint(v_des, kappa, p.regulated_linear_scaling_min_radius)
         v = max(v, min(p.regulated_linear_scaling_min_speed, v_des))
+        seg = state.segment
         if seg.is_last:
             v = approach_velocity_constraint(
-                v, remaining, p.min_approach_linear_velocity, p.approach_velocity_scaling_dist
+                v,
+                state.remaining_m,
+                p.min_approach_linear_velocity,
+                p.approach_velocity_scaling_dist,
             )
         w_cap = route.speed_scale * p.max_angular_vel
         omega = max(-w_cap, min(w_cap, v * kappa))
-        diag = Diagnostics(xte, dist, math.atan2(left, fwd), aim[0], aim[1])
-        return Command(
-            v, omega, diag, advance=closer_to_next(route, pos, max(look, seg.change_distance_m))
+        diag = Diagnostics(
+            state.cross_track_m,
+            state.distance_m,
+            math.atan2(pp.left_m, pp.forward_m),
+            pp.aim[0],
+            pp.aim[1],
         )
+        window = max(pp.lookahead_m, seg.change_distance_m)
+        return Command(v, omega, diag, advance=closer_to_next(route, state.position, window))

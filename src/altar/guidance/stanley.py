@@ -15,6 +15,7 @@ from altar.control.p_control import HelmsmanGains, distance_controller
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
+from altar.guidance.carrot import finished, segment_state
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,27 +47,25 @@ class Stanley:
         """Stateless."""
 
     def step(self, t_s: float, estimate: Estimate, route: RouteView) -> Command:
-        seg = route.segment
-        if seg is None:
+        state = segment_state(route, estimate)
+        if state is None:
             return STOP
         p = self.params
-        pos = (estimate.x_m, estimate.y_m)
+        done = finished(state, p.stop_tolerance_m)
+        if done is not None:
+            return done
+        seg, pos = state.segment, state.position
         th = estimate.heading_rad
-        remaining = seg.along_track_remaining_m(*pos)
-        dist = math.hypot(seg.end[0] - pos[0], seg.end[1] - pos[1])
-        xte = seg.cross_track_m(*pos)
-        if seg.is_last and remaining <= p.stop_tolerance_m:
-            return Command(0.0, 0.0, Diagnostics(xte, dist), finished=True)
         front = (pos[0] + p.wheelbase_m * math.cos(th), pos[1] + p.wheelbase_m * math.sin(th))
         e_front = seg.cross_track_m(*front)
         v_now = max(0.0, estimate.v_mps)
         psi_e = wrap_angle(seg.direction_rad - th)
         delta = psi_e - math.atan2(p.k_per_s * e_front, p.k_soft_mps + v_now)
         delta = max(-p.max_steer_rad, min(p.max_steer_rad, delta))
-        v = distance_controller(dist, p.gains, route.speed_scale)
+        v = distance_controller(state.distance_m, p.gains, route.speed_scale)
         w_cap = route.speed_scale * p.gains.max_angular_radps
         omega = max(v_now, 0.3) * math.tan(delta) / p.wheelbase_m
         omega = max(-w_cap, min(w_cap, omega))
-        diag = Diagnostics(xte, dist, delta)
-        advance = not seg.is_last and remaining <= seg.change_distance_m
+        diag = Diagnostics(state.cross_track_m, state.distance_m, delta)
+        advance = not seg.is_last and state.remaining_m <= seg.change_distance_m
         return Command(v, omega, diag, advance=advance)

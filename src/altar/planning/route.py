@@ -135,10 +135,20 @@ class Route:
         a, b = wps[index], wps[index + 1]
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         if index + 2 < len(wps):
-            theta = next_angle(a, b, wps[index + 2])
+            c = wps[index + 2]
+            theta = next_angle(a, b, c)
             x = change_segment_distance(
                 theta, length, self.params.turn_radius_m, self.params.min_change_distance_m
             )
+            # Beyond 5.4: in a hairpin (θ_next < 90°) the change point lies along the next
+            # segment too, at x·cos(θ_next) from its start. Keep it within that segment's first
+            # half, or a short next leg would start "already finished".
+            next_length = math.hypot(c[0] - b[0], c[1] - b[1])
+            along_next = math.cos(theta)
+            if along_next > 1e-9:
+                x = max(
+                    min(x, next_length / 2.0 / along_next), self.params.min_change_distance_m
+                )
             return Segment(index, a, b, theta, x)
         return Segment(index, a, b, LAST_SEGMENT, 0.0)
 

@@ -137,6 +137,8 @@ class GuidanceFlag(IntEnum):
     ROUTE_ACTIVE = 0x04
     SAFETY_STOP = 0x08
     HOLDS_CONTROL = 0x10
+    #: (ext) The base's gamepad [A] is held: the base ignores the robot's commands.
+    GAMEPAD_OVERRIDE = 0x20
 
 
 #: Guidance segment index when no segment is being driven.

@@ -33,6 +33,7 @@ from altar.estimation.measurements import (
     PositionMeasurement,
 )
 from altar.geo import compass_deg_to_heading_rad, heading_rad_to_compass_deg
+from altar.protocol.codes import GuidanceFlag
 from altar.runtime.planner_node import WaypointPlannerNode
 from altar.runtime.topics import (
     ControlMode,
@@ -94,12 +95,11 @@ class AimSample:
     lon_deg: float
 
 
-FLAG_CALIBRATED = 0x01
-FLAG_RTK_FIXED = 0x02
-FLAG_ROUTE_ACTIVE = 0x04
-FLAG_SAFETY_STOP = 0x08
-#: (ext) The gamepad's [A] button is held: the base ignores the robot's commands.
-FLAG_GAMEPAD_OVERRIDE = 0x20
+FLAG_CALIBRATED = GuidanceFlag.HEADING_CALIBRATED
+FLAG_RTK_FIXED = GuidanceFlag.RTK_FIXED
+FLAG_ROUTE_ACTIVE = GuidanceFlag.ROUTE_ACTIVE
+FLAG_SAFETY_STOP = GuidanceFlag.SAFETY_STOP
+FLAG_GAMEPAD_OVERRIDE = GuidanceFlag.GAMEPAD_OVERRIDE
 
 
 class ControllerNode:

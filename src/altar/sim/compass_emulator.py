@@ -12,8 +12,6 @@ digits and SPACE/ENTER → `Flash Write`; ESC aborts. Output pauses while a dial
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,7 +21,7 @@ from typing import Protocol
 from altar.estimation.magnetometer import WORKSHEET_IRON, IronCalibration
 from altar.nmea import frame
 from altar.nmea.ohpr import OhprLayout
-from altar.sim.pty_link import PtyLink
+from altar.sim.pty_link import PtyEmulator
 
 ESC = 0x1B
 #: Baud codes of `ESC B` [M p.16]; they differ from the Ashtech codes.
@@ -242,8 +240,10 @@ class Os5000Device:
         return frame("".join(tags[a] + values[a] for a in attrs if a in tags))
 
 
-class CompassEmulator:
+class CompassEmulator(PtyEmulator):
     """An OS5000 on a pty: polls `source.pop_compass()` and writes what the compass would."""
+
+    task_name = "os5000-emulator"
 
     def __init__(
         self,
@@ -252,50 +252,18 @@ class CompassEmulator:
         params: Os5000Params | None = None,
         poll_s: float = 0.005,
     ) -> None:
+        super().__init__(link_path, poll_s)
         self.source = source
         self.device = Os5000Device(params or Os5000Params())
-        self.link = PtyLink(link_path, self._on_input)
-        self.poll_s = poll_s
-        self._task: asyncio.Task[None] | None = None
-
-    @property
-    def link_path(self) -> Path:
-        return self.link.link_path
-
-    async def start(self) -> None:
-        self.link.open()
-        if self._task is None:
-            self._task = asyncio.create_task(self._run(), name="os5000-emulator")
-
-    async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
-        self.link.close()
-
-    async def __aenter__(self) -> CompassEmulator:
-        await self.start()
-        return self
-
-    async def __aexit__(self, *exc: object) -> None:
-        await self.stop()
-
-    def unplug(self) -> None:
-        self.link.close()
 
     def replug(self) -> None:
         """Back on a new pty; replugging USB power-cycles the compass."""
         self.device.power_cycle()
-        self.link.open()
+        super().replug()
 
-    def _on_input(self, data: bytes) -> None:
-        self.link.write(self.device.receive(data))
+    def respond(self, data: bytes) -> bytes:
+        return self.device.receive(data)
 
-    async def _run(self) -> None:
-        while True:
-            readings = self.source.pop_compass()
-            if readings and self.link.is_open:
-                self.link.write(self.device.readings(readings))
-            await asyncio.sleep(self.poll_s)
+    def produce(self) -> bytes:
+        readings = self.source.pop_compass()
+        return self.device.readings(readings) if readings else b""

@@ -9,8 +9,6 @@ the shared `altar.sim.world.World` in `altar robot`, a small fake in tests.
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -20,7 +18,7 @@ from typing import Protocol
 from altar.nmea import Framer, NmeaError, frame, split_checked
 from altar.nmea.fields import KNOT_MPS
 from altar.nmea.framer import Frame
-from altar.sim.pty_link import PtyLink
+from altar.sim.pty_link import PtyEmulator
 
 #: Output intervals NME accepts for position messages (s), [M p.72–73] (whole minutes beyond).
 NME_INTERVALS_S = (0.05, 0.1, 0.2, 0.5, 1, 2, 3, 4, 5, 6, 10, 12, 15, 20, 30, 60, 120)
@@ -288,8 +286,13 @@ def _command_body(line: bytes) -> str:
     return body.decode("ascii")
 
 
-class GpsEmulator:
-    """An MB100 on a pty: polls `source.pop_gps()` and writes what the board would write."""
+class GpsEmulator(PtyEmulator):
+    """An MB100 on a pty: polls `source.pop_gps()` and writes what the board would write.
+
+    Unplugged, the fixes are lost; replugged, the board kept its settings (a new pty behind the
+    same symlink)."""
+
+    task_name = "mb100-emulator"
 
     def __init__(
         self,
@@ -298,50 +301,13 @@ class GpsEmulator:
         params: Mb100Params | None = None,
         poll_s: float = 0.005,
     ) -> None:
+        super().__init__(link_path, poll_s)
         self.source = source
         self.device = Mb100Device(params or Mb100Params())
-        self.link = PtyLink(link_path, self._on_input)
-        self.poll_s = poll_s
-        self._task: asyncio.Task[None] | None = None
 
-    @property
-    def link_path(self) -> Path:
-        return self.link.link_path
+    def respond(self, data: bytes) -> bytes:
+        return self.device.receive(data)
 
-    async def start(self) -> None:
-        self.link.open()
-        if self._task is None:
-            self._task = asyncio.create_task(self._run(), name="mb100-emulator")
-
-    async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
-        self.link.close()
-
-    async def __aenter__(self) -> GpsEmulator:
-        await self.start()
-        return self
-
-    async def __aexit__(self, *exc: object) -> None:
-        await self.stop()
-
-    def unplug(self) -> None:
-        """The USB cable is pulled: the pty and its symlink vanish; fixes are lost."""
-        self.link.close()
-
-    def replug(self) -> None:
-        """Plugged back in: a new pty behind the same symlink. The board kept its settings."""
-        self.link.open()
-
-    def _on_input(self, data: bytes) -> None:
-        self.link.write(self.device.receive(data))
-
-    async def _run(self) -> None:
-        while True:
-            fixes = self.source.pop_gps()
-            if fixes and self.link.is_open:
-                self.link.write(self.device.fixes(fixes))
-            await asyncio.sleep(self.poll_s)
+    def produce(self) -> bytes:
+        fixes = self.source.pop_gps()
+        return self.device.fixes(fixes) if fixes else b""

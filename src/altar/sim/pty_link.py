@@ -13,6 +13,7 @@ import os
 import tty
 from collections.abc import Callable
 from pathlib import Path
+from typing import Self
 
 
 class PtyLink:
@@ -86,3 +87,65 @@ class PtyLink:
             return
         if data:
             self._on_input(data)
+
+
+class PtyEmulator:
+    """A serial device on a pty: answers what the host writes (`respond`) and, every `poll_s`,
+    writes what it has produced since (`produce`). Subclasses are the device emulators."""
+
+    task_name = "pty-emulator"
+
+    def __init__(self, link_path: str | Path, poll_s: float = 0.005) -> None:
+        self.link = PtyLink(link_path, self._on_input)
+        self.poll_s = poll_s
+        self._task: asyncio.Task[None] | None = None
+
+    def respond(self, data: bytes) -> bytes:
+        """The device's answer to bytes the host wrote."""
+        raise NotImplementedError
+
+    def produce(self) -> bytes:
+        """What the device outputs now (polled even while unplugged: that output is lost)."""
+        raise NotImplementedError
+
+    @property
+    def link_path(self) -> Path:
+        return self.link.link_path
+
+    async def start(self) -> None:
+        self.link.open()
+        if self._task is None:
+            self._task = asyncio.create_task(self._run(), name=self.task_name)
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        self.link.close()
+
+    async def __aenter__(self) -> Self:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    def unplug(self) -> None:
+        """The USB cable is pulled: the pty and its symlink vanish."""
+        self.link.close()
+
+    def replug(self) -> None:
+        """Plugged back in: a new pty behind the same symlink."""
+        self.link.open()
+
+    def _on_input(self, data: bytes) -> None:
+        self.link.write(self.respond(data))
+
+    async def _run(self) -> None:
+        while True:
+            data = self.produce()
+            if data and self.link.is_open:
+                self.link.write(data)
+            await asyncio.sleep(self.poll_s)
