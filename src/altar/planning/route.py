@@ -146,9 +146,7 @@ class Route:
             next_length = math.hypot(c[0] - b[0], c[1] - b[1])
             along_next = math.cos(theta)
             if along_next > 1e-9:
-                x = max(
-                    min(x, next_length / 2.0 / along_next), self.params.min_change_distance_m
-                )
+                x = max(min(x, next_length / 2.0 / along_next), self.params.min_change_distance_m)
             return Segment(index, a, b, theta, x)
         return Segment(index, a, b, LAST_SEGMENT, 0.0)
 
