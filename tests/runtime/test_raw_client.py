@@ -1,5 +1,6 @@
 """A client written from docs/protocol.md alone (struct and sockets, no altar.protocol) drives
-the onboard runtime: Get/Set mode, Add/Get waypoints, a status subscription, a refusal."""
+`altar robot` (simulated, byte-level devices): Get/Set mode, Add/Get waypoints, a status
+subscription, a refusal."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import asyncio
 import socket
 import struct
 
-from altar.runtime.inprocess import InProcessRobot
+from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions
 from altar.sim.scenario import parse_scenario
 
 SC = parse_scenario(
@@ -56,7 +57,9 @@ def _exchange(sock, request: bytes) -> bytes:
 
 def test_a_client_from_the_document_alone():
     async def main():
-        async with InProcessRobot(SC, time_scale=10.0) as robot:
+        robot = SimulatedRobot(SimulatedRobotOptions(SC, time_scale=5.0, listen_port=0))
+        await robot.start()
+        try:
             port = robot.port
 
             def client():
@@ -86,5 +89,7 @@ def test_a_client_from_the_document_alone():
                             break
 
             await asyncio.get_running_loop().run_in_executor(None, client)
+        finally:
+            await robot.stop()
 
     asyncio.run(main())

@@ -1,0 +1,98 @@
+"""`altar robot --config robot.toml` (the real-hardware launcher) against the device emulators:
+serial ports are the emulators' ptys, the robuBOX is the emulator on loopback UDP."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import signal
+import sys
+import time
+
+from altar.client import MccClient
+from altar.protocol import PoseStatus, SensorId
+from altar.sim.compass_emulator import CompassEmulator
+from altar.sim.gps_emulator import GpsEmulator
+from altar.sim.robubox_base import BaseConfig
+from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
+from altar.sim.scenario import parse_scenario
+from altar.sim.world import World
+
+
+def test_hardware_launcher_reads_real_drivers_and_serves_the_mcc(tmp_path):
+    sc = parse_scenario({"origin": {"lat": 57.0147, "lon": 9.986}, "waypoints": [[0, 0], [10, 0]]})
+    world = World(sc)
+
+    async def main():
+        gps = GpsEmulator(world, tmp_path / "gps")
+        compass = CompassEmulator(world, tmp_path / "compass")
+        base = RobuboxEmulator(
+            EmulatorConfig(port=0, base=BaseConfig()),
+            model=world,
+            clock=lambda: world.t,
+            advance_model=False,
+        )
+        await gps.start()
+        await compass.start()
+        await base.start()
+        t0 = time.monotonic()
+
+        async def tick():
+            while True:
+                world.advance(time.monotonic() - t0)
+                await asyncio.sleep(0.01)
+
+        ticker = asyncio.create_task(tick())
+        host, port = base.address
+        config = tmp_path / "robot.toml"
+        config.write_text(
+            f"[mission]\norigin = {{ lat = 57.0147, lon = 9.986 }}\n"
+            f'[gps]\nport = "{tmp_path / "gps"}"\n'
+            f'[compass]\nport = "{tmp_path / "compass"}"\n'
+            f'[base]\nhost = "{host}"\nport = {port}\n'
+            f'[server]\nlisten = "127.0.0.1:0"\n'
+        )
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable,
+            "-m",
+            "altar",
+            "robot",
+            "--config",
+            str(config),
+            stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE,
+            start_new_session=True,
+        )
+        try:
+            line = b""
+            deadline = time.monotonic() + 30
+            while b"MCC port open" not in line and time.monotonic() < deadline:
+                line = await asyncio.wait_for(proc.stdout.readline(), 30)
+                assert line, (await proc.stderr.read()).decode()
+            mcc_port = int(line.decode().rsplit(":", 1)[1])
+            c = await MccClient.connect("127.0.0.1", mcc_port)
+            assert await c.get_mode() == 2
+            await c.subscribe(SensorId.POSE, hz=5)
+
+            async def pose():
+                async for item in c.statuses():
+                    if isinstance(item.status, PoseStatus):
+                        return item.status
+
+            p = await asyncio.wait_for(pose(), 10)
+            assert abs(p.lat_deg - 57.0147) < 1e-5 and p.position_mode == 3
+            await c.close()
+            os.killpg(proc.pid, signal.SIGTERM)
+            assert await asyncio.wait_for(proc.wait(), 15) == 0
+        finally:
+            if proc.returncode is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                await proc.wait()
+            ticker.cancel()
+            await base.stop()
+            await gps.stop()
+            await compass.stop()
+
+    asyncio.run(main())
