@@ -12,7 +12,7 @@ from altar.planning import Route
 from altar.sim.metrics import score
 from altar.sim.run import simulate
 from altar.sim.scenario import builtin_scenario
-from altar.vehicle import ROBUROC4, VehicleState, step
+from altar.vehicle import ROBUROC4, VehicleState, body_speeds, step, wheel_speeds
 from bench.table import print_table, repeat
 
 REPEATS = 5
@@ -53,14 +53,20 @@ def main() -> None:
     view = RouteView(route.active_segment(), route.next_segment(), 1.0)
     est = Estimate(0.0, 5.0, 0.3, 0.1, 1.0, 0.0, 0.0, 0.0, 3, 12)
     state = VehicleState(0.0, 0.0, 0.0, 1.0, 1.2)
+    kin = repeat(
+        lambda: _per_call_us(lambda: body_speeds(*wheel_speeds(1.0, 0.5, 0.34), 0.34)), REPEATS
+    )
     bare = repeat(lambda: _per_call_us(lambda: step(state, (1.0, 0.5), 0.01, ROBUROC4)), REPEATS)
-    rows = [["kinematic+dynamic step (baseline)", *bare, 1.0]]
+    rows = [
+        ["bare kinematic step, eq. 4.7–4.10 (baseline)", *kin, 1.0],
+        ["vehicle model step (kinematics + 4.4 dynamics)", *bare, bare[1] / kin[1]],
+    ]
     for name in ("helmsman", "default"):
         ctrl = make_controller(name)
         r = repeat(lambda ctrl=ctrl: _per_call_us(lambda: ctrl.step(0.0, est, view)), REPEATS)
-        rows.append([f"controller step: {name}", *r, r[1] / bare[1]])
+        rows.append([f"controller step: {name}", *r, r[1] / kin[1]])
     print_table(
-        "Controller step time (µs per call) against a bare vehicle step, same run",
+        "Controller step time (µs per call) against a bare kinematic step, same run",
         ["call", "min µs", "median µs", "max µs", "× baseline (median)"],
         rows,
     )

@@ -10,6 +10,7 @@ correction.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -71,7 +72,9 @@ class UtmZone:
     _to_geo: Transformer = field(repr=False, compare=False)
 
     @staticmethod
+    @functools.cache
     def of(zone: int, hemisphere: str) -> UtmZone:
+        """The zone, its transformers built once per process (PROJ's set-up is slow)."""
         if not 1 <= zone <= 60:
             raise GeoError(f"UTM zone {zone!r} is not in 1..60")
         if hemisphere not in ("N", "S"):

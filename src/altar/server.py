@@ -235,7 +235,7 @@ class _Connection(asyncio.Protocol):
     def data_received(self, data: bytes) -> None:
         if self.closing:
             return
-        self.last_heard_wall = time.monotonic()
+        self.last_heard_wall = self.server.last_heard_any_wall = time.monotonic()
         self.stats.bytes_in += len(data)
         self.decoder.feed(data)
         out = bytearray()
@@ -316,6 +316,10 @@ class MccServer:
         self.current_tick = 0
         self._connections: list[_Connection] = []
         self._controller: _Connection | None = None
+        self._departed_controller_wall: float | None = None
+        #: Wall time of the last bytes from any client (after the controller left, any live MCC
+        #: keeps Mission Control present for the link-loss watchdog).
+        self.last_heard_any_wall = time.monotonic()
         self._server: asyncio.Server | None = None
         self._ticker: asyncio.Task[None] | None = None
         self._t0 = 0.0
@@ -389,17 +393,25 @@ class MccServer:
             self.closed_stats.append(conn.stats)
         if self._controller is conn:
             self._controller = None
+            # A controlling MCC that disconnects is as lost as a silent one: the link-loss
+            # watchdog keeps counting from its last packet until another client takes control.
+            self._departed_controller_wall = conn.last_heard_wall
 
     def controller_silent_s(self) -> float | None:
-        """Wall seconds since the client holding control last sent anything (None: no one
-        holds control). The robot's link-loss failsafe reads it."""
-        if self._controller is None:
-            return None
-        return time.monotonic() - self._controller.last_heard_wall
+        """Wall seconds since Mission Control was last heard: the client holding control; after
+        it disconnected (and until another takes control), any client. None: no MCC has taken
+        control. The robot's link-loss failsafe reads it."""
+        if self._controller is not None:
+            return time.monotonic() - self._controller.last_heard_wall
+        if self._departed_controller_wall is not None:
+            last = max(self._departed_controller_wall, self.last_heard_any_wall)
+            return time.monotonic() - last
+        return None
 
     def release_control(self) -> None:
         """Free control for the next commanding client (a lost MCC no longer holds it)."""
         self._controller = None
+        self._departed_controller_wall = None
 
     def broadcast_error(self, code: SystemErrorCode) -> None:
         """Send a system error to every connected client (even one whose buffer is full)."""
@@ -416,6 +428,7 @@ class MccServer:
         # nothing.
         if outcome.accepted and self._controller is None:
             self._controller = conn
+            self._departed_controller_wall = None
 
     def _handle(self, conn: _Connection, req: Request) -> Response:
         self.robot.heard_from_mcc()

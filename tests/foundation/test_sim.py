@@ -151,3 +151,20 @@ def test_gps_outage_longer_than_the_bridge_stops_the_run(tmp_path):
     assert r.stop_reason is not None and r.stop_reason.value == 0x03
     m = score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
     assert not m["reached"]
+
+
+def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_path):
+    # The robot is configured for 1.3; wheels that really are 1.0 move it 1/1.3 as fast.
+    base = 'waypoints = [[0, 0], [30, 0]]\ncontroller = "helmsman"\n'
+    p1, p2 = tmp_path / "a.toml", tmp_path / "b.toml"
+    p1.write_text(base)
+    p2.write_text(base + "[vehicle]\nwheel_factor = 1.0\n")
+    ma = _metrics_of(p1)
+    mb = _metrics_of(p2)
+    assert mb["route_time_s"] > ma["route_time_s"] * 1.15
+    assert mb["reached"] and mb["stop_error_m"] < 0.055
+
+
+def _metrics_of(path):
+    sc = load_scenario(path)
+    return score(simulate(sc).trajectory, sc.waypoints, sc.duration_limit_s).metrics

@@ -192,3 +192,18 @@ def test_cross_track_abort_after_acquisition():
         y += 0.05
     assert outs[-1].stop_reason == StopReason.SAFETY_STOP
     assert 1.0 < y <= 1.05 + 1e-9
+
+
+def test_outside_the_geofence_auto_is_stopped_again_but_manual_may_drive_back():
+    fence = ((-1.0, -5.0), (10.0, -5.0), (10.0, 5.0), (-1.0, 5.0))
+    chain = _chain(geofence_local=fence)
+    _, t = _run(chain, 0.0, 9.5)
+    _, t = _run(chain, t, t + 1.0)  # leaves: stopped
+    assert chain.safety_stop == StopReason.SAFETY_STOP
+    chain.set_mode(MODE_AUTO)  # the operator insists, still outside
+    outs, t = _run(chain, t, t + 0.2, x=11.0)
+    assert outs[0].stop_reason == StopReason.SAFETY_STOP
+    chain.set_mode(MODE_MANUAL)
+    chain.set_manual(0.5, 0.0)
+    outs, _ = _run(chain, t, t + 0.5, x=10.5)
+    assert all(o.stop_reason is None for o in outs) and outs[-1].v_mps == 0.5

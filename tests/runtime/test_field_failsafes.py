@@ -99,3 +99,45 @@ def test_gamepad_override_is_reported_in_guidance():
             await c.close()
 
     asyncio.run(main())
+
+
+def test_auto_with_a_bumper_still_pressed_is_stopped_again():
+    async def main():
+        async with InProcessRobot(SC, time_scale=20.0) as robot:
+            errors: list[int] = []
+            c = await _started(robot, errors)
+            t = robot.clock.now()
+            robot.runtime.topics.iocard.publish(Roc4IoCard(t, True, False, False), t)
+            await _wait(lambda: robot.runtime.controller.mode == 2)
+            await c.set_mode(1)  # still pressed
+            await _wait(lambda: errors.count(0x08) >= 2)
+            assert robot.runtime.controller.mode == 2
+            await c.close()
+
+    asyncio.run(main())
+
+
+def test_the_robots_geofence_and_cross_track_abort_are_wired_from_its_configuration():
+    from altar.geo import LocalFrame
+    from altar.runtime.planner_node import PlannerConfig
+
+    frame = LocalFrame.at(*SC.origin)
+    fence = tuple(frame.to_latlon(x, y) for x, y in [(-5, -5), (5, -5), (5, 5), (-5, 5)])
+    config = RuntimeConfig(planner=PlannerConfig(origin=SC.origin, geofence=fence))
+
+    async def main():
+        async with InProcessRobot(SC, time_scale=10.0, config=config) as robot:
+            fs = robot.runtime.controller.chain.params.failsafe
+            assert fs.max_xte_abort_m == 1.0  # the robot guards the line by default
+            assert len(fs.geofence_local) == 4
+            errors: list[int] = []
+            c = await MccClient.connect("127.0.0.1", robot.port, on_system_error=errors.append)
+            while not errors and robot.clock.now() < 20:
+                await c.drive(1.5, 0.0)  # straight out of the 5 m fence, by hand
+                await asyncio.sleep(0.02)
+            assert errors == [0x08]
+            assert robot.runtime.controller.chain.stop_detail == "left the geofence"
+            assert 5.0 < robot.world.state.x_m < 5.0 + 1.5 * 0.05 + 1.5**2 / (2 * 2.73) + 0.1
+            await c.close()
+
+    asyncio.run(main())

@@ -87,3 +87,54 @@ def test_continue_finishes_the_route_then_stops():
             await c.close()
 
     asyncio.run(main())
+
+
+def test_a_controlling_mcc_that_disconnects_in_auto_is_lost_too():
+    sc = _scenario(300)
+
+    async def main():
+        config = RuntimeConfig(link_timeout_s=0.5, link_loss="hold")
+        async with InProcessRobot(sc, time_scale=10.0, config=config) as robot:
+            c, _ = await _start(robot, sc, keepalive_s=None)
+            await c.close()  # the MCC crashed
+            await asyncio.sleep(1.0)
+            assert robot.runtime.controller.mode == 2
+            assert robot.runtime.controller.chain.stop_detail == "MCC link lost"
+
+    asyncio.run(main())
+
+
+def test_a_silent_mcc_in_manual_only_loses_control():
+    sc = _scenario(300)
+
+    async def main():
+        config = RuntimeConfig(link_timeout_s=0.3)
+        async with InProcessRobot(sc, time_scale=10.0, config=config) as robot:
+            c = await MccClient.connect("127.0.0.1", robot.port, keepalive_s=None)
+            await c.set_mode(2)  # takes control
+            await asyncio.sleep(0.6)
+            assert robot.runtime.controller.chain.safety_stop is None  # the dead-man suffices
+            other = await MccClient.connect("127.0.0.1", robot.port)
+            await other.set_mode(2)  # control was released to it
+            await other.close()
+            await c.close()
+
+    asyncio.run(main())
+
+
+def test_after_the_controller_left_another_live_mcc_keeps_mission_control_present():
+    sc = _scenario(300)
+
+    async def main():
+        config = RuntimeConfig(link_timeout_s=0.5, link_loss="hold")
+        async with InProcessRobot(sc, time_scale=10.0, config=config) as robot:
+            watcher = await MccClient.connect("127.0.0.1", robot.port, keepalive_s=0.1)
+            c, _ = await _start(robot, sc, keepalive_s=None)
+            await c.close()  # the one-shot command exits; the watcher stays
+            await asyncio.sleep(1.0)
+            assert robot.runtime.controller.mode == 1
+            await watcher.close()
+            await asyncio.sleep(1.0)
+            assert robot.runtime.controller.mode == 2  # now nobody is there
+
+    asyncio.run(main())

@@ -35,7 +35,13 @@ def register(sub: Any) -> None:
         default=DEFAULT_LISTEN,
         metavar="HOST:PORT",
         help=f"where the web page is served (default {DEFAULT_LISTEN}; port 0 = any free). "
-        "A wider bind than 127.0.0.1 lets anyone on the network drive the robot.",
+        "The page has no login: a non-loopback address is refused unless --insecure.",
+    )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="serve the page on a non-loopback address (anyone who reaches it can drive the "
+        "robot with this dashboard's MCC certificate)",
     )
     p.add_argument(
         "--origin",
@@ -65,6 +71,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         robot = parse_hostport(args.robot, "--robot")
         listen = parse_hostport(args.listen, "--listen")
+        from altar.tls import is_loopback
+
+        if not (is_loopback(listen[0]) or args.insecure):
+            raise ValueError(
+                f"--listen {args.listen}: the page has no login, so anyone who can reach "
+                "that address could drive the robot; serve it on 127.0.0.1 (and tunnel it, "
+                "e.g. ssh -L) or pass --insecure"
+            )
         origin = parse_latlon(args.origin, "--origin") if args.origin else None
         tls: dict[str, Any] = {}
         if args.tls is not None:

@@ -355,6 +355,8 @@ async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
     merged = len(points) - len(expected)
     note = f" ({merged} merged into their predecessor, closer than 0.1 m)" if merged else ""
     print(f"route sent: {len(expected)} waypoints{note}" + ("; auto started" if args.start else ""))
+    if args.start:
+        print(LINK_LOSS_HINT, file=sys.stderr)
     return 0
 
 
@@ -374,7 +376,18 @@ async def _mode_get(c: MccClient, args: argparse.Namespace) -> int:
 async def _mode_set(c: MccClient, args: argparse.Namespace) -> int:
     await c.set_mode(MODES_BY_NAME[args.mode])
     print(f"mode {args.mode}")
+    if MODES_BY_NAME[args.mode] == Mode.AUTO:
+        print(LINK_LOSS_HINT, file=sys.stderr)
     return 0
+
+
+#: This command disconnects when done, and a robot in auto treats a controlling MCC that is
+#: gone for its link timeout as lost (docs/safety.md).
+LINK_LOSS_HINT = (
+    "note: this MCC disconnects now; a robot with link_loss = hold stops after its link "
+    "timeout (5 s) — keep a session open (e.g. `altar mcc subscribe guidance --hz 1`) or run "
+    "the robot with link_loss = continue"
+)
 
 
 async def _abort(c: MccClient, args: argparse.Namespace) -> int:

@@ -112,6 +112,29 @@ def register(sub: Any) -> None:
         help="stop in auto when the cross-track error exceeds M metres after acquisition "
         "(default 1.0; 0 turns the check off)",
     )
+    p.add_argument(
+        "--link-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="the controlling MCC is lost after S wall seconds without a packet (default 5)",
+    )
+    p.add_argument(
+        "--link-loss",
+        choices=("hold", "continue"),
+        default="hold",
+        help="in auto, a lost MCC: hold (stop, default) or continue the route, then stop",
+    )
+    p.add_argument(
+        "--battery-low-pct",
+        type=int,
+        default=20,
+        metavar="P",
+        help="battery below P %% sends 0x01 (default 20)",
+    )
+    p.add_argument(
+        "--battery-low-hold", action="store_true", help="also stop in auto when the battery is low"
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
 
@@ -159,6 +182,10 @@ def run(args: argparse.Namespace) -> int:
         tls_dir=Path(args.tls) if args.tls else None,
         allowed_clients=frozenset(args.allow_client) if args.allow_client else None,
         insecure=args.insecure,
+        link_timeout_s=args.link_timeout,
+        link_loss=args.link_loss,
+        battery_low_pct=args.battery_low_pct,
+        battery_low_hold=args.battery_low_hold,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))

@@ -181,7 +181,10 @@ class OnboardChain:
             inside = inside_polygon(fs.geofence_local, est.x_m, est.y_m)
             left = self._inside_fence and not inside
             self._inside_fence = inside
-            if left and (out.v_mps != 0.0 or abs(est.v_mps) > 0.01):
+            # Leaving stops in any mode; outside, auto is stopped again at once, while manual
+            # driving stays possible so the operator can bring the vehicle back in.
+            moving = out.v_mps != 0.0 or abs(est.v_mps) > 0.01
+            if (left and moving) or (not inside and out.mode == MODE_AUTO and moving):
                 return StopReason.SAFETY_STOP, "left the geofence"
         if out.mode == MODE_AUTO and out.segment_index >= 0:
             xte = abs(out.diagnostics.cross_track_m)

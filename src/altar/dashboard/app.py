@@ -104,6 +104,16 @@ class Dashboard:
         ]
 
 
+def same_origin(origin: str | None, host: str | None) -> bool:
+    """True when a WebSocket's Origin is the page's own (http://HOST); browsers always send
+    one, so a missing Origin is a non-browser client (tests, scripts) and allowed."""
+    if origin is None:
+        return True
+    if host is None:
+        return False
+    return origin in (f"http://{host}", f"https://{host}")
+
+
 def create_app(dashboard: Dashboard) -> Starlette:
     @asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
@@ -122,6 +132,11 @@ def create_app(dashboard: Dashboard) -> Starlette:
         return JSONResponse(dashboard.snapshot())
 
     async def ws_endpoint(ws: WebSocket) -> None:
+        # A WebSocket is not bound by the same-origin policy: without this check any page open
+        # in the operator's browser could connect to the dashboard and drive the robot.
+        if not same_origin(ws.headers.get("origin"), ws.headers.get("host")):
+            await ws.close(code=1008)
+            return
         await ws.accept()
         q = dashboard.hub.join()
         sender = asyncio.create_task(_send_loop(ws, q, dashboard))

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.control.failsafe import FailsafeParams
+from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import RuntimeConfig
 from altar.vehicle.params import ROBUROC4, VehicleParams
@@ -52,13 +53,15 @@ _SCHEMA: dict[str, set[str]] = {
         "position_bridge_s",
         "heading_timeout_s",
         "max_xte_abort_m",
+        "battery_low_pct",
+        "battery_low_hold",
     },
     "gps": {"port", "baudrate", "mb100_port", "rate_hz", "listen_only"},
     "compass": {"port", "baudrate", "rate_hz", "listen_only"},
     "base": {"host", "port", "wheel_factor"},
     "vehicle": {"antenna_m"},
     "calibration": {"file"},
-    "server": {"listen", "tls", "allow_clients", "insecure"},
+    "server": {"listen", "tls", "allow_clients", "insecure", "link_timeout_s", "link_loss"},
 }
 
 
@@ -137,8 +140,13 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
         sv = t["server"]
         tls = _get(sv, "tls", str, None, source + ": server")
         allow = _get(sv, "allow_clients", list, None, source + ": server")
+        control = ControllerConfig(
+            battery_low_pct=int(_get(c, "battery_low_pct", int, 20, where)),
+            battery_low_hold=bool(_get(c, "battery_low_hold", bool, False, where)),
+        )
         runtime = RuntimeConfig(
             planner=planner,
+            control=control,
             controller=str(_get(c, "name", str, "default", where)),
             speed_scale=speed_scale,
             failsafe=failsafe,
@@ -150,6 +158,10 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             tls_dir=(base_dir / tls) if tls else None,
             allowed_clients=frozenset(str(a) for a in allow) if allow else None,
             insecure=bool(_get(sv, "insecure", bool, False, source + ": server")),
+            link_timeout_s=float(
+                _get(sv, "link_timeout_s", (int, float), 5.0, source + ": server")
+            ),
+            link_loss=str(_get(sv, "link_loss", str, "hold", source + ": server")),
         )
         g, k = t["gps"], t["compass"]
         if "port" not in g or "port" not in k:

@@ -315,6 +315,12 @@ class ControllerNode:
             # The dead-man (wall seconds): no Set differential for 0.5 s stops the vehicle.
             self.chain.set_manual(0.0, 0.0)
             self._last_drive_wall = None
+        if self.mode == MODE_AUTO:
+            # Conditions that persist: a bumper still pressed, a battery still low with hold.
+            if self._bumper:
+                self._trip(StopReason.SAFETY_STOP, "bumper pressed")
+            elif self._battery_low and self.config.battery_low_hold:
+                self._trip(StopReason.BATTERY_LOW, "battery low")
         cursor = self.chain.route.cursor
         out = self.chain.step(t)
         if self.chain.route.cursor != cursor:

@@ -31,7 +31,7 @@ class WorldBridge:
         self.feedback = True  # tests switch the base's feedback off
         self.battery_pct = 100
         runtime.topics.set_velocity.subscribe(
-            lambda cmd: world.set_command(cmd.v_mps, cmd.omega_radps)
+            lambda cmd: world.set_robot_command(cmd.v_mps, cmd.omega_radps, wheel_factor)
         )
 
     def advance(self, t: float) -> None:

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from altar.control.chain import ChainParams, OnboardChain
+from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
 from altar.control.failsafe import FailsafeParams
 from altar.estimation.calibration import (
     CalibrationError,
@@ -183,8 +183,9 @@ class Runtime:
         return self.server
 
     def _watch_link(self) -> None:
-        """The link-loss failsafe: a controlling MCC silent for link_timeout_s (wall) is lost;
-        control is released to the next client and the robot holds (or finishes the route)."""
+        """The link-loss failsafe: the controlling MCC silent (or gone) for link_timeout_s of
+        wall time is lost; control is released to the next client and, in auto, the robot
+        holds (or finishes the route). In manual the 0.5 s dead-man has already stopped it."""
         server = self.server
         if server is None:
             return
@@ -193,7 +194,8 @@ class Runtime:
             return
         server.release_control()
         log.warning("MCC link lost: no packet for %.1f s; control released", silent)
-        self.controller.link_lost(finish_route=self.config.link_loss == "continue")
+        if self.controller.mode == MODE_AUTO:
+            self.controller.link_lost(finish_route=self.config.link_loss == "continue")
 
     def request_stop(self) -> None:
         self._stop.set()

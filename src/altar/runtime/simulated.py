@@ -21,6 +21,7 @@ from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
 from altar.drivers.robubox import RobuboxConfig, RobuboxDriver
 from altar.estimation.calibration import CompassCalibration
 from altar.runtime.clock import ScaledClock
+from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, default_estimator
@@ -68,6 +69,10 @@ class SimulatedRobotOptions:
     tls_dir: Path | None = None
     allowed_clients: frozenset[str] | None = None
     insecure: bool = False
+    link_timeout_s: float = 5.0
+    link_loss: str = "hold"
+    battery_low_pct: int = 20
+    battery_low_hold: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -113,6 +118,12 @@ class SimulatedRobot:
             tls_dir=options.tls_dir,
             allowed_clients=options.allowed_clients,
             insecure=options.insecure,
+            link_timeout_s=options.link_timeout_s,
+            link_loss=options.link_loss,
+            control=ControllerConfig(
+                battery_low_pct=options.battery_low_pct,
+                battery_low_hold=options.battery_low_hold,
+            ),
         )
         self.runtime = Runtime(
             self.config,

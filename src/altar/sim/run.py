@@ -109,7 +109,7 @@ def simulate(
         omega = (st.v_right_mps - st.v_left_mps) / (2.0 * half_track) * (1.0 - slip)
         if step_no % CONTROL_EVERY_STEPS == 0 and not ended:
             out = _control_cycle(world, chain, t, wheel_factor)
-            world.set_command(out.v_mps, out.omega_radps)
+            world.set_robot_command(out.v_mps, out.omega_radps, wheel_factor)
             segment, mode = out.segment_index, out.mode
             if record_aims:
                 d = out.diagnostics

@@ -117,6 +117,15 @@ class World:
         """The base's command in true units (m/s, rad/s CCW)."""
         self._command = (v_mps, omega_radps)
 
+    def set_robot_command(
+        self, v_mps: float, omega_radps: float, configured_wheel_factor: float
+    ) -> None:
+        """A command the robot computed in true units with ITS wheel factor: the base gets
+        it ÷ that factor in its own units and the wheels turn that × the true factor, so a
+        wrongly configured factor shows (as it does through the emulated robuBOX)."""
+        k = self._true_wheel_factor / configured_wheel_factor
+        self._command = (v_mps * k, omega_radps * k)
+
     def advance(self, t_end: float) -> None:
         """Integrate the dynamics in 10 ms steps until t_end (s), sampling sensors on the way."""
         while self.t + DYNAMICS_DT_S * 0.5 <= t_end:
