@@ -15,6 +15,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.sim_cmd",
     "altar.cli.demo_cmd",
     "altar.cli.nmea_cmd",
+    "altar.cli.calibrate_cmd",
     "altar.cli.mcc_cmd",
     "altar.cli.serve_fake_cmd",
     "altar.cli.keys_cmd",
