@@ -76,7 +76,9 @@ def test_heading_silent_for_half_a_second_stops_with_0x05():
     outs, t = _run(chain, t, t + 0.45, heading=False)
     assert all(o.stop_reason is None for o in outs)
     outs, _ = _run(chain, t, t + 0.2, heading=False)
-    assert any(o.stop_reason == StopReason.HEADING_LOST for o in outs)
+    stop = next(o for o in outs if o.stop_reason is not None)
+    assert stop.stop_reason == StopReason.HEADING_LOST
+    assert stop.v_mps == 0.0 and chain.mode == MODE_MANUAL
 
 
 def test_rtk_loss_stops_by_default():
@@ -85,6 +87,7 @@ def test_rtk_loss_stops_by_default():
     outs, _ = _run(chain, t, t + 0.1, mode=2)
     assert outs[0].stop_reason == StopReason.RTK_LOST
     assert outs[0].alerts == (StopReason.RTK_LOST, StopReason.SAFETY_STOP)
+    assert outs[0].v_mps == 0.0 and chain.mode == MODE_MANUAL
 
 
 def test_rtk_loss_slow_caps_at_25_percent_and_stays_in_auto():
@@ -207,3 +210,30 @@ def test_outside_the_geofence_auto_is_stopped_again_but_manual_may_drive_back():
     chain.set_manual(0.5, 0.0)
     outs, _ = _run(chain, t, t + 0.5, x=10.5)
     assert all(o.stop_reason is None for o in outs) and outs[-1].v_mps == 0.5
+
+
+def test_heading_rejected_for_half_a_second_stops_with_0x05():
+    from altar.estimation.fusion import FusionEstimator, FusionParams
+
+    route = Route()
+    route.add(0, 0)
+    route.add(100, 0)
+    chain = OnboardChain(Helmsman(), FusionEstimator(FusionParams()), route, ChainParams())
+    chain.set_mode(MODE_AUTO)
+    t = 0.0
+    while t < 3.0:  # healthy: the filter settles on heading 0
+        _feed(chain, t)
+        chain.step(t)
+        t += DT
+    stop = None
+    t_fault = t
+    while t < t_fault + 1.0 and stop is None:
+        chain.on_position(PositionMeasurement(t, t, 0.0, 1.0, 0.0, 3), t)
+        chain.on_heading(HeadingMeasurement(t, math.radians(40.0)), t)  # a stuck 40° off
+        chain.on_odometry(OdometryMeasurement(t, 1.0, 1.0), t)
+        out = chain.step(t)
+        stop = out if out.stop_reason is not None else None
+        t += DT
+    assert stop is not None and stop.stop_reason == StopReason.HEADING_LOST
+    assert t - t_fault == pytest.approx(0.55, abs=0.1)
+    assert stop.v_mps == 0.0 and chain.mode == MODE_MANUAL

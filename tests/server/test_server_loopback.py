@@ -23,6 +23,7 @@ from altar.protocol import (
     GetWaypointsResponse,
     GuidanceStatus,
     Mode,
+    PoseStatus,
     RobotPacketDecoder,
     SensorId,
     SetDifferential,
@@ -496,3 +497,29 @@ def test_client_keepalive_when_idle() -> None:
         await c.close()
 
     run(t)
+
+
+def test_many_clients_each_get_their_statuses_and_answers() -> None:
+    async def body(server: MccServer, robot: FakeRobot) -> None:
+        clients = [await MccClient.connect("127.0.0.1", server.port) for _ in range(30)]
+        try:
+            for i, c in enumerate(clients):
+                await c.subscribe(SensorId.POSE if i % 2 else SensorId.GUIDANCE, hz=50)
+            assert server.client_count == 30
+
+            async def first_status(c: MccClient) -> Status:
+                async for item in c.statuses():
+                    return item.status
+                raise AssertionError("no status")
+
+            got = await asyncio.gather(*(first_status(c) for c in clients))
+            assert all(
+                isinstance(s, PoseStatus if i % 2 else GuidanceStatus) for i, s in enumerate(got)
+            )
+            modes = await asyncio.gather(*(c.get_mode() for c in clients))
+            assert set(modes) == {robot.mode()}
+        finally:
+            for c in clients:
+                await c.close()
+
+    run(body)

@@ -51,6 +51,31 @@ class UsageError(Exception):
 # --------------------------------------------------------------------------- argparse
 
 
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not (value >= 0.0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number ≥ 0")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative")
+    return value
+
+
+def _rate_hz(text: str) -> float:
+    """A subscription rate the protocol can carry: a period of 1..6667 ticks of 10 ms."""
+    value = float(text)
+    if not (value > 0.0 and math.isfinite(value)) or not 1 <= round(100.0 / value) <= 6667:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} Hz is not a subscription rate "
+            "(0.015 to 100 Hz: a period of 10 ms to 66.67 s)"
+        )
+    return value
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "mcc",
@@ -127,7 +152,9 @@ def register(sub: Any) -> None:
     )
     dr.add_argument("v", type=float, help="linear speed, m/s (|V| <= 2.59)")
     dr.add_argument("w", type=float, help="angular speed, rad/s (|W| <= 3.51)")
-    dr.add_argument("--for", dest="duration", type=float, default=0.0, help="seconds")
+    dr.add_argument(
+        "--for", dest="duration", type=_non_negative, default=0.0, help="seconds (default: once)"
+    )
     dr.set_defaults(func=_runner(_drive))
 
     sb = msub.add_parser(
@@ -143,8 +170,15 @@ def register(sub: Any) -> None:
         metavar="SENSOR",
         help=", ".join(SENSORS_BY_NAME),
     )
-    sb.add_argument("--hz", type=float, default=1.0, help="rate, rounded to 10 ms periods")
-    sb.add_argument("--count", type=int, default=0, help="stop after N statuses (0 = never)")
+    sb.add_argument(
+        "--hz",
+        type=_rate_hz,
+        default=1.0,
+        help="rate, rounded to 10 ms periods: 0.015 to 100 Hz (default 1)",
+    )
+    sb.add_argument(
+        "--count", type=_non_negative_int, default=0, help="stop after N statuses (0 = never)"
+    )
     sb.set_defaults(func=_runner(_subscribe))
 
     lp = msub.add_parser(

@@ -164,8 +164,9 @@ def _run(args: argparse.Namespace) -> int:
         rows,
     )
     print(
-        "Table 7.17 divides bytes by kbit/s, a factor 8 short: 141 bytes at 56 kbit/s take "
-        f"{transfer_time_s(wp_bytes, 56.0) * 1e3:.1f} ms, not 2.52 ms. Both are shown. Measured on "
+        f"Table 7.17 divides bytes by kbit/s, a factor 8 short: {wp_bytes} bytes at 56 kbit/s "
+        f"take {transfer_time_s(wp_bytes, 56.0) * 1e3:.1f} ms, not "
+        f"{wp_bytes / 56.0:.2f} ms. Both are shown. Measured on "
         f"loopback: {measured['add_bytes']:.0f} application bytes per exchange, round trip "
         f"{measured['add_rtt_s'] * 1e6:.0f} μs (median); over TLS {tls['add_bytes']:.0f} bytes "
         f"on the wire, round trip {tls['add_rtt_s'] * 1e6:.0f} μs.\n"

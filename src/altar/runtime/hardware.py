@@ -134,4 +134,9 @@ async def _run(config: RobotConfig) -> int:
         await gps.stop()
         await compass.stop()
         c = runtime.controller
-        log.warning("controller: %d cycles, %d overruns", c.cycles, c.overruns)
+        log.log(
+            logging.WARNING if c.overruns else logging.INFO,
+            "controller: %d cycles, %d overruns",
+            c.cycles,
+            c.overruns,
+        )

@@ -245,7 +245,12 @@ class SimulatedRobot:
     async def stop(self) -> None:
         """Stop the vehicle, then the drivers, then every emulator."""
         c = self.runtime.controller
-        log.info("controller: %d cycles, %d overruns", c.cycles, c.overruns)
+        log.log(
+            logging.WARNING if c.overruns else logging.INFO,
+            "controller: %d cycles, %d overruns",
+            c.cycles,
+            c.overruns,
+        )
         self.runtime.controller.abort()
         self.runtime.request_stop()
         if self._task is not None:
