@@ -37,7 +37,13 @@ from altar.protocol import (
     SensorId,
     Status,
 )
-from altar.protocol.codes import MAX_LAT_DEG, MAX_LON_DEG, MIN_LAT_DEG, MIN_LON_DEG
+from altar.protocol.codes import (
+    MAX_LAT_DEG,
+    MAX_LON_DEG,
+    MIN_LAT_DEG,
+    MIN_LON_DEG,
+    system_error_meaning,
+)
 from altar.protocol.route import merged_route
 from altar.server import DEFAULT_HOST, DEFAULT_PORT
 
@@ -452,15 +458,26 @@ async def _subscribe(c: MccClient, args: argparse.Namespace) -> int:
     sensors = list(dict.fromkeys(SENSORS_BY_NAME[s] for s in args.sensors))
     for sensor in sensors:
         await c.subscribe(sensor, hz=args.hz)
-    n = 0
-    async for item in c.statuses():
-        record = {"t": item.t_unix_s, "sensor": SENSOR_NAMES[item.status.SENSOR]}
-        record.update(status_fields(item.status))
-        print(json.dumps(record), flush=True)
-        n += 1
-        if args.count and n >= args.count:
-            return 0
+    errors = asyncio.create_task(_print_system_errors(c))
+    try:
+        n = 0
+        async for item in c.statuses():
+            record = {"t": item.t_unix_s, "sensor": SENSOR_NAMES[item.status.SENSOR]}
+            record.update(status_fields(item.status))
+            print(json.dumps(record), flush=True)
+            n += 1
+            if args.count and n >= args.count:
+                return 0
+    finally:
+        errors.cancel()
     raise ConnectionLost("the robot closed the connection")
+
+
+async def _print_system_errors(c: MccClient) -> None:
+    """System errors the robot broadcasts, as JSON lines on stderr (stdout is statuses only)."""
+    async for code in c.system_errors():
+        record = {"t": time.time(), "system_error": code, "meaning": system_error_meaning(code)}
+        print(json.dumps(record), file=sys.stderr, flush=True)
 
 
 async def _first_position(c: MccClient, sensor: SensorId, timeout_s: float) -> Status | None:
