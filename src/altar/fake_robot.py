@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from altar.geo import LocalFrame, compass_deg_to_heading_rad, heading_rad_to_compass_deg, wrap_angle
+from altar.planning.segments import inside_polygon
 from altar.protocol import (
     AimStatus,
     BatteryStatus,
@@ -159,7 +160,7 @@ class FakeRobot:
                 f"{self.params.max_distance_m:.0f} m",
             )
         wx, wy = self._world.to_local(lat_deg, lon_deg)
-        if self._fence is not None and not _inside(self._fence, wx, wy):
+        if self._fence is not None and not inside_polygon(self._fence, wx, wy):
             return Outcome(ResponseCode.OUT_OF_RANGE, "outside the geofence")
         if self._local:
             px, py = self._local[-1]
@@ -370,14 +371,3 @@ class FakeRobot:
         tx, ty = self._local[self._cursor + 1]
         dist = math.hypot(tx - self._state.x_m, ty - self._state.y_m)
         return GuidanceStatus(int(self._mode), flags, self._cursor, e, dist)
-
-
-def _inside(polygon: Sequence[tuple[float, float]], x: float, y: float) -> bool:
-    """Even-odd ray casting in the local frame."""
-    inside = False
-    n = len(polygon)
-    for i in range(n):
-        (x0, y0), (x1, y1) = polygon[i], polygon[(i + 1) % n]
-        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
-            inside = not inside
-    return inside

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.control.failsafe import FailsafeParams, StopReason, check_estimate, inside_polygon
+from altar.control.failsafe import FailsafeParams, StopReason, check_estimate
 from altar.control.limits import LimiterParams, limit_command
 from altar.estimation.estimator import Estimator
 from altar.estimation.measurements import (
@@ -21,6 +21,7 @@ from altar.estimation.measurements import (
 )
 from altar.guidance.base import NO_DIAGNOSTICS, Controller, Diagnostics, RouteView
 from altar.planning.route import Route
+from altar.planning.segments import inside_polygon
 
 MODE_AUTO = 1
 MODE_MANUAL = 2

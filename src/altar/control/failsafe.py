@@ -74,17 +74,6 @@ class FailsafeParams:
             )
 
 
-def inside_polygon(polygon: tuple[tuple[float, float], ...], x: float, y: float) -> bool:
-    """Even-odd rule, points (x, y) in one plane."""
-    inside = False
-    n = len(polygon)
-    for i in range(n):
-        (x1, y1), (x2, y2) = polygon[i], polygon[(i + 1) % n]
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
-
-
 def check_estimate(
     position_age_s: float, heading_age_s: float, p: FailsafeParams
 ) -> StopReason | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 Point = tuple[float, float]
 
@@ -30,3 +31,14 @@ def change_segment_distance(
     half = math.tan(next_angle_rad / 2.0)
     x = radius_m / half if half > 1e-12 else math.inf
     return min(max(x, floor_m), segment_length_m / 2.0)
+
+
+def inside_polygon(polygon: Sequence[Point], x: float, y: float) -> bool:
+    """Even-odd ray casting: is (x, y) inside the polygon (vertices in the same plane, m)?"""
+    inside = False
+    n = len(polygon)
+    for i in range(n):
+        (x1, y1), (x2, y2) = polygon[i], polygon[(i + 1) % n]
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside

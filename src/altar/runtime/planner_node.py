@@ -8,11 +8,12 @@ capacity). The mission origin is the configured one, else the first waypoint aft
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from altar.geo import GeoError, LocalFrame
 from altar.planning.route import Route, RouteFull, RouteParams, Segment
+from altar.planning.segments import inside_polygon
 from altar.runtime.topics import INVALID_SEGMENT, LineSegment, Topics, Waypoint
 
 ADD_OK = 0x00
@@ -35,17 +36,6 @@ class PlannerConfig:
             )
         if self.geofence and len(self.geofence) < 3:
             raise ValueError(f"a geofence needs at least 3 vertices, got {len(self.geofence)}")
-
-
-def inside_polygon(polygon: Sequence[tuple[float, float]], x: float, y: float) -> bool:
-    """Even-odd rule; points as (x, y) in one plane."""
-    inside = False
-    n = len(polygon)
-    for i in range(n):
-        (x1, y1), (x2, y2) = polygon[i], polygon[(i + 1) % n]
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
 
 
 class WaypointPlannerNode:
