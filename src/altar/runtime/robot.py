@@ -51,15 +51,10 @@ class OnboardRobot:
         topics: Topics,
         planner: WaypointPlannerNode,
         controller: ControllerNode,
-        clock: Callable[[], float],
-        wall: Callable[[], float],
     ) -> None:
         self.topics = topics
         self.planner = planner
         self.controller = controller
-        self._clock = clock
-        self._wall = wall
-        self.last_heard_wall: float | None = None
         self._listener: Callable[[SystemErrorCode], None] | None = None
         self._anchor: tuple[float, float, float, float, float, float] | None = None
         topics.system_error.subscribe(self._forward_error)
@@ -90,7 +85,8 @@ class OnboardRobot:
         return self.planner.get_waypoints()
 
     def heard_from_mcc(self) -> None:
-        self.last_heard_wall = self._wall()
+        """Nothing to do: the link-loss watchdog reads the server's per-client timestamps
+        (Runtime._watch_link), which also know which client holds control."""
 
     def set_error_listener(self, listener: Callable[[SystemErrorCode], None] | None) -> None:
         self._listener = listener

@@ -141,7 +141,7 @@ class Runtime:
             wall,
             config.control,
         )
-        self.robot = OnboardRobot(self.topics, self.planner, self.controller, clock.now, wall)
+        self.robot = OnboardRobot(self.topics, self.planner, self.controller)
         self.server: MccServer | None = None
         self.before_control: Callable[[float], None] | None = None
         self.ticks = 0

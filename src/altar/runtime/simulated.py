@@ -167,14 +167,11 @@ class SimulatedRobot:
         out = self.runtime.controller.last_output
         segment = out.segment_index if out is not None else -1
         mode = self.runtime.controller.mode
-        half_track = world.params.half_track_m
-        slip = world.scenario.vehicle.yaw_slip
         while world.t + 0.005 <= t:
             world.step()
             if self._log is not None:
                 st = world.state
-                v = (st.v_left_mps + st.v_right_mps) / 2
-                w = (st.v_right_mps - st.v_left_mps) / (2 * half_track) * (1 - slip)
+                v, w = world.true_speeds()
                 self._log.writerow(
                     (
                         world.t,
