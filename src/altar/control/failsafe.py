@@ -25,6 +25,8 @@ class StopReason(IntEnum):
     HEADING_LOST = 0x05
     VEHICLE_LINK_LOST = 0x06
     SAFETY_STOP = 0x08
+    #: Not a stop: the chain's innovations stay out of range (Diagnostics `suspect` says which).
+    CONFIG_SUSPECT = 0x0A
 
 
 RTK_LOSS_ACTIONS = ("stop", "slow")

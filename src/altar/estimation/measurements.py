@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 #: Position modes (the protocol's Pose status uses the same numbers).
@@ -61,6 +62,19 @@ class Estimate:
     #: silence both count); None where it is the same as heading_age_s. The 0x05 failsafe
     #: reads it: the contract stops the robot when the compass is silent or rejected.
     compass_age_s: float | None = None
+
+    #: What the estimator learnt (fields, so a controller reads them whatever the estimator):
+    #: true yaw rate ÷ odometry yaw rate (1 − skid) and its 1-sigma spread (1.0 = unknown);
+    yaw_rate_scale: float = 1.0
+    yaw_rate_scale_sigma: float = 1.0
+    #: true speed ÷ odometry speed;
+    speed_scale: float = 1.0
+    #: the antenna lever arm in use (vehicle frame, x forward, y left) (m) and whether it is
+    #: learnt (else: the configured one);
+    antenna_m: tuple[float, float] = (0.0, 0.0)
+    lever_arm_learnt: bool = False
+    #: the latency of the last accepted fix as estimated (s; NaN = unknown).
+    gps_latency_s: float = math.nan
 
     @property
     def compass_or_heading_age_s(self) -> float:

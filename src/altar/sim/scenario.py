@@ -54,6 +54,24 @@ class SensorSettings:
     degauss: Degauss | None = None
     mag_outages: tuple[Interval, ...] = ()
     odo_noise_mps: float = 0.0
+    #: The robot's clock minus GPS time (s): sentences carry true UTC, arrivals the robot's clock.
+    gps_clock_offset_s: float = 0.0
+    #: Each fix arrives a further uniform [0, j] s late, in order (a serial line is FIFO).
+    gps_latency_jitter_s: float = 0.0
+    #: (robot time s, step s): the robot's clock jumps by step at that time (an NTP step).
+    gps_clock_steps: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class SlipPatch:
+    """An ENU rectangle (mud) where the yaw slip differs."""
+
+    x_m: Interval
+    y_m: Interval
+    yaw_slip: float
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.x_m[0] <= x <= self.x_m[1] and self.y_m[0] <= y <= self.y_m[1]
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +80,28 @@ class VehicleSettings:
 
     yaw_slip: float = 0.0
     wheel_factor: float = 1.3
+    #: World-frame creep (a side slope), ENU m/s; the odometry does not see it.
+    drift_mps: tuple[float, float] = (0.0, 0.0)
+    #: Later patches win.
+    yaw_slip_patches: tuple[SlipPatch, ...] = ()
+
+    def yaw_slip_at(self, x: float, y: float) -> float:
+        for patch in reversed(self.yaw_slip_patches):
+            if patch.contains(x, y):
+                return patch.yaw_slip
+        return self.yaw_slip
+
+
+ESTIMATOR_NAMES = ("fusion", "passthrough")
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSettings:
+    """[robot]: what the robot is configured with (its robot.toml); None = the true value."""
+
+    gps_antenna_m: tuple[float, float] | None = None
+    wheel_factor: float | None = None
+    estimator: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +109,8 @@ class StartPose:
     x_m: float
     y_m: float
     heading_deg: float  # CCW from east
+    #: The vehicle already moves at this speed along its heading (m/s).
+    v_mps: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,7 +125,21 @@ class Scenario:
     seed: int = 1
     sensors: SensorSettings = field(default_factory=SensorSettings)
     vehicle: VehicleSettings = field(default_factory=VehicleSettings)
+    robot: RobotSettings = field(default_factory=RobotSettings)
+    #: Auto begins with the route cursor on this segment (a resume mid-route).
+    start_segment: int = 0
     source: str = "<scenario>"
+
+    @property
+    def configured_antenna_m(self) -> tuple[float, float]:
+        """The antenna position the robot was told (tape-measured)."""
+        a = self.robot.gps_antenna_m
+        return a if a is not None else self.sensors.gps_antenna_m
+
+    @property
+    def configured_wheel_factor(self) -> float:
+        w = self.robot.wheel_factor
+        return w if w is not None else self.vehicle.wheel_factor
 
 
 _TOP_KEYS = {
@@ -98,6 +154,8 @@ _TOP_KEYS = {
     "seed",
     "sensors",
     "vehicle",
+    "robot",
+    "start_segment",
 }
 
 
@@ -197,11 +255,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
             raise r.fail("waypoints_geo", str(e)) from None
 
     if "start" in top:
-        s = r.table(top["start"], "start", {"x", "y", "heading_deg"})
+        s = r.table(top["start"], "start", {"x", "y", "heading_deg", "v_mps"})
         start = StartPose(
             r.number(s.get("x", waypoints[0][0]), "start.x"),
             r.number(s.get("y", waypoints[0][1]), "start.y"),
             r.number(s.get("heading_deg", _facing(waypoints)), "start.heading_deg"),
+            r.number(s.get("v_mps", 0.0), "start.v_mps", _nonneg, "≥ 0 (forwards only)"),
         )
     else:
         start = StartPose(waypoints[0][0], waypoints[0][1], _facing(waypoints))
@@ -216,6 +275,16 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     seed = top.get("seed", 1)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise r.fail("seed", f"must be an integer, got {seed!r}")
+    start_segment = top.get("start_segment", 0)
+    if (
+        isinstance(start_segment, bool)
+        or not isinstance(start_segment, int)
+        or not 0 <= start_segment < len(waypoints) - 1
+    ):
+        raise r.fail(
+            "start_segment",
+            f"must be a segment index in [0, {len(waypoints) - 2}], got {start_segment!r}",
+        )
 
     return Scenario(
         name=name,
@@ -228,6 +297,8 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         seed=seed,
         sensors=_sensors(r, top.get("sensors", {})),
         vehicle=_vehicle(r, top.get("vehicle", {})),
+        robot=_robot(r, top.get("robot", {})),
+        start_segment=start_segment,
         source=source,
     )
 
@@ -252,6 +323,7 @@ def _sensors(r: _Reader, data: Any) -> SensorSettings:
         "gps_latency_s",
         "mag_noise_deg",
         "odo_noise_mps",
+        "gps_latency_jitter_s",
     ):
         if key in s:
             kw[key] = r.number(s[key], f"sensors.{key}", _nonneg, "≥ 0")
@@ -263,6 +335,17 @@ def _sensors(r: _Reader, data: Any) -> SensorSettings:
     for key in ("gps_outages", "rtk_float", "mag_outages"):
         if key in s:
             kw[key] = r.intervals(s[key], f"sensors.{key}")
+    if "gps_clock_offset_s" in s:
+        kw["gps_clock_offset_s"] = r.number(s["gps_clock_offset_s"], "sensors.gps_clock_offset_s")
+    if "gps_clock_steps" in s:
+        raw = s["gps_clock_steps"]
+        if not isinstance(raw, list):
+            raise r.fail("sensors.gps_clock_steps", f"must be a list of [t, step], got {raw!r}")
+        steps = [r.pair(item, f"sensors.gps_clock_steps[{i}]") for i, item in enumerate(raw)]
+        for i, (t, _) in enumerate(steps):
+            if t < 0.0:
+                raise r.fail(f"sensors.gps_clock_steps[{i}]", f"time {t} is before the start")
+        kw["gps_clock_steps"] = tuple(sorted(steps))
     if "degauss" in s:
         g = r.table(s["degauss"], "sensors.degauss", {"period_s", "duration_s", "amplitude_deg"})
         dg = Degauss()
@@ -281,16 +364,59 @@ def _sensors(r: _Reader, data: Any) -> SensorSettings:
     return SensorSettings(**{**_fields(d), **kw})
 
 
+def _slip(x: float) -> bool:
+    return 0 <= x < 1
+
+
 def _vehicle(r: _Reader, data: Any) -> VehicleSettings:
     v = r.table(data, "vehicle", set(VehicleSettings.__dataclass_fields__))
     d = VehicleSettings()
+    patches = []
+    raw = v.get("yaw_slip_patches", [])
+    if not isinstance(raw, list):
+        raise r.fail("vehicle.yaw_slip_patches", f"must be a list of tables, got {raw!r}")
+    for i, item in enumerate(raw):
+        key = f"vehicle.yaw_slip_patches[{i}]"
+        t = r.table(item, key, {"x", "y", "yaw_slip"})
+        for k in ("x", "y", "yaw_slip"):
+            if k not in t:
+                raise r.fail(f"{key}.{k}", "missing")
+        bounds = []
+        for k in ("x", "y"):
+            a, b = r.pair(t[k], f"{key}.{k}")
+            if b < a:
+                raise r.fail(f"{key}.{k}", f"end {b} is before start {a}")
+            bounds.append((a, b))
+        patches.append(
+            SlipPatch(
+                bounds[0], bounds[1], r.number(t["yaw_slip"], f"{key}.yaw_slip", _slip, "in [0, 1)")
+            )
+        )
     return VehicleSettings(
-        yaw_slip=r.number(
-            v.get("yaw_slip", d.yaw_slip), "vehicle.yaw_slip", lambda x: 0 <= x < 1, "in [0, 1)"
-        ),
+        yaw_slip=r.number(v.get("yaw_slip", d.yaw_slip), "vehicle.yaw_slip", _slip, "in [0, 1)"),
         wheel_factor=r.number(
             v.get("wheel_factor", d.wheel_factor), "vehicle.wheel_factor", _positive, "> 0"
         ),
+        drift_mps=r.pair(v["drift_mps"], "vehicle.drift_mps") if "drift_mps" in v else d.drift_mps,
+        yaw_slip_patches=tuple(patches),
+    )
+
+
+def _robot(r: _Reader, data: Any) -> RobotSettings:
+    t = r.table(data, "robot", {"gps_antenna_m", "wheel_factor", "estimator"})
+    estimator = t.get("estimator")
+    if estimator is not None and estimator not in ESTIMATOR_NAMES:
+        raise r.fail(
+            "robot.estimator", f"must be one of {', '.join(ESTIMATOR_NAMES)}, got {estimator!r}"
+        )
+    return RobotSettings(
+        gps_antenna_m=r.pair(t["gps_antenna_m"], "robot.gps_antenna_m")
+        if "gps_antenna_m" in t
+        else None,
+        wheel_factor=r.number(t["wheel_factor"], "robot.wheel_factor", _positive, "> 0")
+        if "wheel_factor" in t
+        else None,
+        estimator=estimator,
     )
 
 
