@@ -129,7 +129,9 @@ def protocol_requests(rng: random.Random) -> list[Any]:
         return rng.randint(1, 254)
 
     return [
-        Subscribe(h(), rng.choice([0x10, 0x11, 0x04, 0x05, 0x06, 0x12, 0x13, 0x14, 0x02]), 10),
+        Subscribe(
+            h(), rng.choice([0x10, 0x11, 0x04, 0x05, 0x06, 0x12, 0x13, 0x14, 0x15, 0x02]), 10
+        ),
         Subscribe(h(), rng.randrange(256), rng.randrange(65536)),
         Cancel(h(), rng.choice([0x10, 0x13, 0x99])),
         SetMode(h(), rng.choice([1, 2, 3, 0, 9])),
@@ -151,6 +153,7 @@ def protocol_robot_packets(rng: random.Random) -> list[Any]:
         BatteryStatus,
         CancelResponse,
         ClearWaypointsResponse,
+        DiagnosticsStatus,
         DifferentialStatus,
         GetModeResponse,
         GetWaypointsResponse,
@@ -193,7 +196,18 @@ def protocol_robot_packets(rng: random.Random) -> list[Any]:
         GuidanceStatus(1, rng.randrange(32), rng.randrange(65536), _f32(rng), _f32(rng)),
         PoseStatus(lat, lon, rng.uniform(0, 360), _f32(rng, 0, 3), 3, rng.randrange(30)),
         AimStatus(lat, lon),
-        SystemErrorPacket(rng.randint(1, 8)),
+        DiagnosticsStatus(
+            _f32(rng, 0, 0.2),
+            rng.choice([math.nan, _f32(rng, -43200, 43200)]),
+            math.nan,
+            _f32(rng, -1, 1),
+            _f32(rng, -1, 1),
+            _f32(rng, 0.5, 1.1),
+            _f32(rng, 0.9, 1.1),
+            rng.randrange(32),
+            rng.randrange(5),
+        ),
+        SystemErrorPacket(rng.choice([*range(1, 9), 0x0A])),
     ]
 
 

@@ -14,11 +14,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from altar.control.health import ChainHealth
 from altar.geo import LocalFrame, compass_deg_to_heading_rad, heading_rad_to_compass_deg, wrap_angle
 from altar.planning.segments import inside_polygon
 from altar.protocol import (
     AimStatus,
     BatteryStatus,
+    DiagnosticsStatus,
     DifferentialStatus,
     GpsStatus,
     GuidanceFlag,
@@ -34,6 +36,7 @@ from altar.protocol import (
 )
 from altar.protocol.codes import NO_SEGMENT
 from altar.protocol.route import MERGE_DISTANCE_M
+from altar.runtime.diagnostics import diagnostics_status
 from altar.server import ACCEPTED, Outcome, Sample
 from altar.vehicle import ROBUROC4, VehicleParams, VehicleState, step
 
@@ -200,6 +203,10 @@ class FakeRobot:
                 None if status is None else Sample(self._t, status, self.params.stale_after_s)
             )
         return self._cache[sensor]
+
+    def diagnostics(self) -> DiagnosticsStatus:
+        # No estimator here: nothing is learnt or settled, so NaN and the defaults.
+        return diagnostics_status(ChainHealth())
 
     def heard_from_mcc(self) -> None:
         self.last_heard_wall = self._wall()

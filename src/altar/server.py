@@ -30,6 +30,7 @@ from altar.protocol import (
     CancelResponse,
     ClearWaypoints,
     ClearWaypointsResponse,
+    DiagnosticsStatus,
     GetMode,
     GetModeResponse,
     GetWaypoints,
@@ -146,6 +147,11 @@ class RobotInterface(Protocol):
     def latest(self, sensor: SensorId) -> Sample | None:
         """The latest sample of an implemented sensor, None if it has produced none (or, for Aim,
         when not in auto with an active segment). Guidance bit4 is set by the server per client."""
+        ...
+
+    def diagnostics(self) -> DiagnosticsStatus:
+        """Status 0x15: the chain's health as it stands now (NaN / defaults before the chain
+        knows). Always current, so never stale; the server sends it whenever it is due."""
         ...
 
     def heard_from_mcc(self) -> None:
@@ -564,6 +570,9 @@ class MccServer:
 
     def _encode_latest(self, sensor: SensorId, now: float) -> tuple[bytes, bytes] | None:
         """(bytes for other clients, bytes for the controlling client), None if none/stale."""
+        if sensor == SensorId.DIAGNOSTICS:
+            diag = encode(self.robot.diagnostics())
+            return diag, diag
         sample = self.robot.latest(sensor)
         if sample is None or now - sample.t_s > sample.max_age_s:
             return None

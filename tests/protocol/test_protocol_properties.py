@@ -20,6 +20,7 @@ from altar.protocol import (
     CancelResponse,
     ClearWaypoints,
     ClearWaypointsResponse,
+    DiagnosticsStatus,
     DifferentialStatus,
     GetMode,
     GetModeResponse,
@@ -85,6 +86,7 @@ robot_packets = st.one_of(
     st.builds(GuidanceStatus, u8, u8, u16, f32, f32),
     st.builds(PoseStatus, f64, f64, f64, f32, u8, u8),
     st.builds(AimStatus, f64, f64),
+    st.builds(DiagnosticsStatus, f32, f32, f32, f32, f32, f32, f32, u8, u8),
     st.builds(SystemErrorPacket, u8),
 )
 

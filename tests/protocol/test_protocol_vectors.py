@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from altar.protocol import (
@@ -15,6 +17,8 @@ from altar.protocol import (
     CancelResponse,
     ClearWaypoints,
     ClearWaypointsResponse,
+    DiagnosticsFlag,
+    DiagnosticsStatus,
     DifferentialStatus,
     GetMode,
     GetModeResponse,
@@ -34,8 +38,10 @@ from altar.protocol import (
     SetModeResponse,
     Subscribe,
     SubscribeResponse,
+    SystemErrorCode,
     SystemErrorPacket,
     encode,
+    system_error_meaning,
 )
 
 # IEEE-754 little-endian constants, by hand.
@@ -88,6 +94,13 @@ ROBOT_PACKETS = [
         f"ff 13 {F64_57} {F64_10} {F64_270} 00 00 c0 3f 03 0c",
     ),
     (AimStatus(57.0, 10.0), f"ff 14 {F64_57} {F64_10}"),
+    (
+        # latency 0.25, offset −3600.25, age 0.5, lever arm (−0.5, 0.25), scales 0.75 and
+        # 1.03125, flags suspect|settled|learnt, suspect 1 (antenna)
+        DiagnosticsStatus(0.25, -3600.25, 0.5, -0.5, 0.25, 0.75, 1.03125, 0x19, 1),
+        "ff 15 00 00 80 3e 00 04 61 c5 00 00 00 3f 00 00 00 bf 00 00 80 3e"
+        " 00 00 40 3f 00 00 84 3f 19 01",
+    ),
     (SystemErrorPacket(0x07), "00 07"),
 ]
 
@@ -102,6 +115,7 @@ SIZES = {  # the contract's "total bytes" column
     GuidanceStatus: 14,
     PoseStatus: 32,
     AimStatus: 18,
+    DiagnosticsStatus: 32,
     SystemErrorPacket: 2,
 }
 
@@ -125,6 +139,29 @@ def test_robot_packet_vector(packet: object, hexbytes: str) -> None:
     dec = RobotPacketDecoder()
     dec.feed(data)
     assert list(dec) == [packet]
+
+
+def test_diagnostics_nan_fields_travel_as_nan() -> None:
+    # Before the clock settles (and with no RTCM) the contract sends NaN: quiet NaN 0x7FC00000.
+    p = DiagnosticsStatus(float("nan"), float("nan"), float("nan"), -0.5, 0.25, 1.0, 1.0, 0, 0)
+    data = encode(p)
+    assert data[:14] == bytes.fromhex("ff 15 00 00 c0 7f 00 00 c0 7f 00 00 c0 7f")
+    assert data[-2:] == b"\x00\x00"
+    dec = RobotPacketDecoder()
+    dec.feed(data)
+    (got,) = list(dec)
+    assert isinstance(got, DiagnosticsStatus) and encode(got) == data
+    assert math.isnan(got.clock_offset_s) and got.antenna_x_m == -0.5
+
+
+def test_diagnostics_flag_bits_are_the_contract_s() -> None:
+    assert [int(f) for f in DiagnosticsFlag] == [0x01, 0x02, 0x04, 0x08, 0x10]
+
+
+def test_system_error_0x0a_is_configuration_suspect() -> None:
+    assert SystemErrorCode.CONFIG_SUSPECT == 0x0A
+    assert "suspect" in system_error_meaning(0x0A)
+    assert encode(SystemErrorPacket(SystemErrorCode.CONFIG_SUSPECT)) == b"\x00\x0a"
 
 
 def test_request_sizes_match_the_contract() -> None:
@@ -158,6 +195,8 @@ def test_f32_fields_are_rounded_on_construction() -> None:
         (lambda: AddWaypoint(1, "57", 10.0), "lat_deg"),
         (lambda: BatteryStatus(True, 3), "state"),
         (lambda: SystemErrorPacket(300), "code"),
+        (lambda: DiagnosticsStatus(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 256, 0), "flags"),
+        (lambda: DiagnosticsStatus(0.0, 0.0, 0.0, 0.0, 0.0, 1e39, 1.0, 0, 0), "binary32"),
         (lambda: GetWaypointsResponse(1, 0, 0, ((1.0,),), 0), "pair"),
     ],
 )

@@ -91,6 +91,22 @@ def test_subscribe_prints_json_lines(srv: ServerThread, capsys: pytest.CaptureFi
     assert set(battery) == {"t", "sensor", "state", "remainingPower"}
 
 
+def test_subscribe_diagnostics_prints_nan_as_null(
+    srv: ServerThread, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The in-memory robot has no chain: latency and clock offset unknown (NaN → null), no RTCM,
+    # the default lever arm and scales, nothing settled, learnt or suspected.
+    assert mcc(srv, "subscribe", "diagnostics", "--hz", "50", "--count", "2") == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert len(lines) == 2
+    d = lines[0]
+    assert d["sensor"] == "diagnostics"
+    assert d["gps_latency_s"] is None and d["clock_offset_s"] is None
+    assert d["correction_age_s"] is None
+    assert (d["antenna_x_m"], d["antenna_y_m"]) == (0.0, 0.0)
+    assert (d["yaw_rate_scale"], d["speed_scale"], d["flags"], d["suspect"]) == (1.0, 1.0, 0, 0)
+
+
 def test_route_send_all_or_nothing(
     srv: ServerThread, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -26,6 +26,7 @@ from altar.protocol import (
     SENSORS_BY_NAME,
     AimStatus,
     BatteryStatus,
+    DiagnosticsStatus,
     DifferentialStatus,
     GpsStatus,
     GuidanceStatus,
@@ -299,6 +300,10 @@ def _check_point(where: str, lat: object, lon: object) -> tuple[float, float]:
 # --------------------------------------------------------------------------- statuses as JSON
 
 
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
 def status_fields(status: Status) -> dict[str, Any]:
     """A status as the JSON fields `altar mcc subscribe` prints (names as in the contract)."""
     s = status
@@ -319,6 +324,19 @@ def status_fields(status: Status) -> dict[str, Any]:
             "segmentIndex": s.segment_index,
             "crossTrackError": s.cross_track_m,
             "distanceToTarget": s.distance_to_target_m,
+        }
+    if isinstance(s, DiagnosticsStatus):
+        # v1.1 names; NaN (not known yet, no RTCM) prints as null so the line stays valid JSON.
+        return {
+            "gps_latency_s": _finite_or_none(s.gps_latency_s),
+            "clock_offset_s": _finite_or_none(s.clock_offset_s),
+            "correction_age_s": _finite_or_none(s.correction_age_s),
+            "antenna_x_m": _finite_or_none(s.antenna_x_m),
+            "antenna_y_m": _finite_or_none(s.antenna_y_m),
+            "yaw_rate_scale": _finite_or_none(s.yaw_rate_scale),
+            "speed_scale": _finite_or_none(s.speed_scale),
+            "flags": s.flags,
+            "suspect": s.suspect,
         }
     assert isinstance(s, PoseStatus)
     return {

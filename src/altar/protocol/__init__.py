@@ -1,4 +1,4 @@
-"""The ALTAR ⇄ MCC wire protocol v1 (docs/protocol.md): packets and a sans-IO codec."""
+"""The ALTAR ⇄ MCC wire protocol v1 and v1.1 (docs/protocol.md): packets and a sans-IO codec."""
 
 from altar.protocol.codec import RequestDecoder, RobotPacketDecoder, encode
 from altar.protocol.codes import (
@@ -7,12 +7,14 @@ from altar.protocol.codes import (
     SENSOR_NAMES,
     SENSORS_BY_NAME,
     CommandType,
+    DiagnosticsFlag,
     GuidanceFlag,
     Mode,
     ResponseCode,
     SensorId,
     SystemErrorCode,
     response_meaning,
+    suspect_meaning,
     system_error_meaning,
 )
 from altar.protocol.errors import ProtocolError
@@ -28,6 +30,7 @@ from altar.protocol.packets import (
     CancelResponse,
     ClearWaypoints,
     ClearWaypointsResponse,
+    DiagnosticsStatus,
     DifferentialStatus,
     GetMode,
     GetModeResponse,
@@ -69,6 +72,8 @@ __all__ = [
     "ClearWaypoints",
     "ClearWaypointsResponse",
     "CommandType",
+    "DiagnosticsFlag",
+    "DiagnosticsStatus",
     "DifferentialStatus",
     "GetMode",
     "GetModeResponse",
@@ -101,5 +106,6 @@ __all__ = [
     "SystemErrorPacket",
     "encode",
     "response_meaning",
+    "suspect_meaning",
     "system_error_meaning",
 ]

@@ -34,6 +34,7 @@ from altar.protocol.packets import (
     CancelResponse,
     ClearWaypoints,
     ClearWaypointsResponse,
+    DiagnosticsStatus,
     DifferentialStatus,
     GetMode,
     GetModeResponse,
@@ -69,6 +70,7 @@ _S_MAG = struct.Struct("<BBd")
 _S_LOC = struct.Struct("<BBdddI")
 _S_GUID = struct.Struct("<BBBBHff")
 _S_POSE = struct.Struct("<BBdddfBB")
+_S_DIAG = struct.Struct("<BBfffffffBB")
 _S_WP_HEAD = struct.Struct("<BBBBQ")
 _S_POINT = struct.Struct("<dd")
 
@@ -115,6 +117,7 @@ _STATUS_LAYOUTS: dict[int, tuple[int, struct.Struct, Callable[..., Any]]] = {
     SensorId.GUIDANCE: _req(_S_GUID, GuidanceStatus),
     SensorId.POSE: _req(_S_POSE, PoseStatus),
     SensorId.AIM: _req(_S_LL, AimStatus),
+    SensorId.DIAGNOSTICS: _req(_S_DIAG, DiagnosticsStatus),
 }
 
 # --------------------------------------------------------------------------- encoding
@@ -187,6 +190,19 @@ def _enc_robot() -> dict[type, Callable[[Any], bytes]]:
         p.satellites,
     )
     out[AimStatus] = lambda p: _S_LL.pack(s, ids.AIM, p.lat_deg, p.lon_deg)
+    out[DiagnosticsStatus] = lambda p: _S_DIAG.pack(
+        s,
+        ids.DIAGNOSTICS,
+        p.gps_latency_s,
+        p.clock_offset_s,
+        p.correction_age_s,
+        p.antenna_x_m,
+        p.antenna_y_m,
+        p.yaw_rate_scale,
+        p.speed_scale,
+        p.flags,
+        p.suspect,
+    )
     out[SystemErrorPacket] = lambda p: _S_HT.pack(SYSTEM_ERROR_HEADER, p.code)
     return out
 

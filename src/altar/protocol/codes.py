@@ -50,6 +50,8 @@ class SensorId(IntEnum):
     GUIDANCE = 0x12
     POSE = 0x13
     AIM = 0x14
+    #: (ext, v1.1) The chain's health: latency, clock offset, lever arm, learnt scales, suspect.
+    DIAGNOSTICS = 0x15
 
 
 #: Sensors the contract knows but v1 does not implement (subscribing answers 0x04).
@@ -65,6 +67,7 @@ SENSOR_NAMES: dict[SensorId, str] = {
     SensorId.GUIDANCE: "guidance",
     SensorId.POSE: "pose",
     SensorId.AIM: "aim",
+    SensorId.DIAGNOSTICS: "diagnostics",
 }
 SENSORS_BY_NAME: dict[str, SensorId] = {name: sid for sid, name in SENSOR_NAMES.items()}
 
@@ -101,6 +104,8 @@ class SystemErrorCode(IntEnum):
     VEHICLE_LINK_LOST = 0x06
     UNKNOWN_COMMAND = 0x07
     SAFETY_STOP = 0x08
+    #: (ext, v1.1) Configuration suspect: the suspected setting is in Diagnostics `suspect`.
+    CONFIG_SUSPECT = 0x0A
 
 
 SYSTEM_ERROR_MEANINGS: dict[int, str] = {
@@ -112,6 +117,7 @@ SYSTEM_ERROR_MEANINGS: dict[int, str] = {
     0x06: "vehicle link lost",
     0x07: "unknown command type or header from this client (connection closed)",
     0x08: "safety stop taken",
+    0x0A: "configuration suspect (see Diagnostics 'suspect')",
 }
 
 
@@ -139,6 +145,30 @@ class GuidanceFlag(IntEnum):
     HOLDS_CONTROL = 0x10
     #: (ext) The base's gamepad [A] is held: the base ignores the robot's commands.
     GAMEPAD_OVERRIDE = 0x20
+
+
+class DiagnosticsFlag(IntEnum):
+    """Bits of the Diagnostics status flags byte (v1.1)."""
+
+    CONFIGURATION_SUSPECT = 0x01
+    RECORDING = 0x02
+    CORRECTIONS_FLOWING = 0x04
+    CLOCK_SETTLED = 0x08
+    LEVER_ARM_LEARNT = 0x10
+
+
+#: Diagnostics `suspect`: the setting the chain suspects (0 none).
+SUSPECT_NAMES: dict[int, str] = {
+    0: "none",
+    1: "antenna position",
+    2: "wheel factor",
+    3: "clock/latency",
+    4: "compass calibration",
+}
+
+
+def suspect_meaning(code: int) -> str:
+    return SUSPECT_NAMES.get(code, f"unknown suspect code {code}")
 
 
 #: Guidance segment index when no segment is being driven.

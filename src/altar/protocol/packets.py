@@ -445,6 +445,39 @@ class AimStatus:
         _f64(self, "AimStatus", "lon_deg")
 
 
+@dataclass(frozen=True, slots=True)
+class DiagnosticsStatus:
+    """(v1.1) The chain's health: GPS latency (s), robot clock − GPS time (s, ±43200, NaN until
+    settled), RTCM correction age (s, NaN when none), the lever arm in use (m, x forward, y left),
+    the learnt yaw-rate and speed scales, flags (DiagnosticsFlag) and the suspect code."""
+
+    SENSOR: ClassVar[SensorId] = SensorId.DIAGNOSTICS
+    gps_latency_s: float
+    clock_offset_s: float
+    correction_age_s: float
+    antenna_x_m: float
+    antenna_y_m: float
+    yaw_rate_scale: float
+    speed_scale: float
+    flags: int
+    suspect: int
+
+    def __post_init__(self) -> None:
+        owner = "DiagnosticsStatus"
+        for name in (
+            "gps_latency_s",
+            "clock_offset_s",
+            "correction_age_s",
+            "antenna_x_m",
+            "antenna_y_m",
+            "yaw_rate_scale",
+            "speed_scale",
+        ):
+            _f32(self, owner, name)
+        _int(owner, "flags", self.flags, 8)
+        _int(owner, "suspect", self.suspect, 8)
+
+
 Status = (
     GpsStatus
     | MagnetometerStatus
@@ -454,6 +487,7 @@ Status = (
     | GuidanceStatus
     | PoseStatus
     | AimStatus
+    | DiagnosticsStatus
 )
 
 STATUS_CLASSES: dict[SensorId, type[Status]] = {
@@ -467,6 +501,7 @@ STATUS_CLASSES: dict[SensorId, type[Status]] = {
         GuidanceStatus,
         PoseStatus,
         AimStatus,
+        DiagnosticsStatus,
     )
 }
 

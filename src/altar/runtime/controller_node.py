@@ -25,6 +25,7 @@ from altar.control.chain import (
     OnboardChain,
 )
 from altar.control.failsafe import StopReason
+from altar.control.health import ChainHealth
 from altar.estimation.calibration import CalibrationMode, CompassCalibration, MirrorVerdict
 from altar.estimation.measurements import (
     MODE_RTK_FIXED,
@@ -45,6 +46,7 @@ from altar.runtime.topics import (
     SystemError,
     Topics,
 )
+from altar.vehicle.params import ROBUROC4, VehicleParams
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +57,6 @@ REFUSED = 0x05
 class ControllerConfig:
     control_period_s: float = 0.05
     deadman_s: float = 0.5
-    half_track_m: float = 0.34
     #: Battery below this (%) → system error 0x01; with battery_low_hold also a stop.
     battery_low_pct: int = 20
     battery_low_hold: bool = False
@@ -113,8 +114,10 @@ class ControllerNode:
         clock: Callable[[], float],
         wall: Callable[[], float],
         config: ControllerConfig | None = None,
+        vehicle: VehicleParams = ROBUROC4,
     ) -> None:
         self.topics = topics
+        self.vehicle = vehicle
         self.planner = planner
         self.chain = chain
         self.calibration = calibration
@@ -127,6 +130,8 @@ class ControllerNode:
         self._last_heading: Heading | None = None
         self._last_gps: GpsPosition | None = None
         self.last_output: ChainOutput | None = None
+        #: The chain's latest self-assessment (status 0x15); defaults until the chain reports.
+        self.health = ChainHealth()
         self.guidance: GuidanceSample | None = None
         self.pose: PoseSample | None = None
         self.aim: AimSample | None = None
@@ -212,7 +217,7 @@ class ControllerNode:
         )
 
     def _on_velocity(self, msg: Roc4Velocity) -> None:
-        c = self.config.half_track_m
+        c = self.vehicle.half_track_m
         d = msg.omega_radps * c
         self.chain.on_odometry(OdometryMeasurement(msg.t_s, msg.v_mps - d, msg.v_mps + d), msg.t_s)
 

@@ -13,6 +13,7 @@ from altar.geo import heading_rad_to_compass_deg
 from altar.protocol import (
     AimStatus,
     BatteryStatus,
+    DiagnosticsStatus,
     DifferentialStatus,
     GpsStatus,
     GuidanceStatus,
@@ -26,6 +27,7 @@ from altar.protocol import (
 )
 from altar.protocol.codes import NO_SEGMENT
 from altar.runtime.controller_node import ControllerNode
+from altar.runtime.diagnostics import diagnostics_status
 from altar.runtime.planner_node import WaypointPlannerNode
 from altar.runtime.topics import Roc4Position, SystemError, Topics
 from altar.server import ACCEPTED, Outcome, Sample
@@ -96,6 +98,9 @@ class OnboardRobot:
             self._listener(SystemErrorCode(int(msg.code)))
 
     # --- statuses -----------------------------------------------------------------------
+    def diagnostics(self) -> DiagnosticsStatus:
+        return diagnostics_status(self.controller.health)
+
     def latest(self, sensor: SensorId) -> Sample | None:
         stale = STALE_S.get(sensor, 1.0)
         t = self.topics
