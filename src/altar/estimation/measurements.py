@@ -64,9 +64,10 @@ class Estimate:
     compass_age_s: float | None = None
 
     #: What the estimator learnt (fields, so a controller reads them whatever the estimator):
-    #: true yaw rate ÷ odometry yaw rate (1 − skid) and its 1-sigma spread (1.0 = unknown);
+    #: true yaw rate ÷ odometry yaw rate (1 − skid) and its 1-sigma spread (an estimator that
+    #: learns nothing leaves 1.0 ± 0: the configured model is taken as it is);
     yaw_rate_scale: float = 1.0
-    yaw_rate_scale_sigma: float = 1.0
+    yaw_rate_scale_sigma: float = 0.0
     #: true speed ÷ odometry speed;
     speed_scale: float = 1.0
     #: the antenna lever arm in use (vehicle frame, x forward, y left) (m) and whether it is

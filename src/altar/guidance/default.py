@@ -19,12 +19,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.estimation.fusion import FusionEstimate
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
 from altar.guidance.path import CornerPiece, LinePiece, PathPoint, Piece, lateral_error
 from altar.planning.corner import Corner, CornerLimits, plan_corner, turn_speed
+from altar.planning.join import JoinParams, plan_join
 from altar.planning.route import Segment
 
 
@@ -33,6 +33,13 @@ class PrecisionParams:
     """Tunables of the default law (true units)."""
 
     limits: CornerLimits = field(default_factory=CornerLimits)
+    #: Joining a line from off it (planning/join.py).
+    join: JoinParams = field(default_factory=JoinParams)
+    #: Off the path by more than these, a new joining path is planned from where it stands
+    #: (m, rad), at most once per replan_interval_s: the tracker works only near its path.
+    replan_offset_m: float = 0.25
+    replan_heading_rad: float = 0.6
+    replan_interval_s: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
     lookahead_min_m: float = 0.7
     lookahead_time_s: float = 0.4
@@ -77,11 +84,9 @@ class PrecisionParams:
 
 def _yaw_scales(est: Estimate, p: PrecisionParams) -> tuple[float, float]:
     """(scale to divide commands by, conservative scale to plan with)."""
-    if isinstance(est, FusionEstimate):
-        s = min(1.2, max(0.5, est.yaw_rate_scale))
-        plan = s - p.slip_plan_sigmas * est.yaw_rate_scale_sigma
-        return s, min(1.0, max(0.6, plan))
-    return 1.0, 1.0
+    s = min(1.2, max(0.5, est.yaw_rate_scale))
+    plan = s - p.slip_plan_sigmas * est.yaw_rate_scale_sigma
+    return s, min(1.0, max(0.6, plan))
 
 
 def stop_speed(distance_m: float, p: PrecisionParams) -> float:
@@ -112,6 +117,8 @@ class PrecisionGuidance:
         self._integral = 0.0
         self._t_prev: float | None = None
         self._next_turn_cache: dict[tuple[int, int, int], float] = {}
+        self._join: Corner | None = None
+        self._replanned_t = -math.inf
 
     # --- planning -----------------------------------------------------------------------------
     def _plan_out(
@@ -133,9 +140,13 @@ class PrecisionGuidance:
 
     def _rebuild(self, seg: Segment) -> None:
         start = seg.start if self._corner_in is None else self._corner_in_end()
+        if self._join is not None:
+            start = self._join.corner
         end = seg.end if self._corner_out is None else self._corner_out.start
         pieces: list[Piece] = []
-        if self._corner_in is not None:
+        if self._join is not None:
+            pieces.append(CornerPiece(self._join))
+        elif self._corner_in is not None:
             pieces.append(CornerPiece(self._corner_in))
         pieces.append(LinePiece(start, end))
         if self._corner_out is not None:
@@ -152,7 +163,47 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         return isinstance(piece, CornerPiece) and piece.corner is self._corner_out
 
-    def _sync(self, t: float, route: RouteView, plan_scale: float) -> None:
+    def _plan_join(
+        self, t: float, est: Estimate, seg: Segment, route: RouteView, scale: float
+    ) -> None:
+        """Plan a path from the pose onto the segment's line (None when already on it)."""
+        self._replanned_t = t
+        along = (est.x_m - seg.start[0]) * math.cos(seg.direction_rad) + (
+            est.y_m - seg.start[1]
+        ) * math.sin(seg.direction_rad)
+        if self._corner_out is not None:
+            co = self._corner_out.start
+            limit = (co[0] - seg.start[0]) * math.cos(seg.direction_rad) + (
+                co[1] - seg.start[1]
+            ) * math.sin(seg.direction_rad)
+        else:
+            limit = seg.length_m
+        self._join = plan_join(
+            est.x_m,
+            est.y_m,
+            est.heading_rad,
+            max(0.0, est.v_mps),
+            seg.start,
+            seg.direction_rad,
+            limit - along,
+            scale,
+            route.speed_scale,
+            self.params.limits,
+            self.params.join,
+        )
+        if self._join is not None and self._corner_out is not None:
+            co = self._corner_out.start
+            jx, jy = self._join.corner
+            end_along = (jx - seg.start[0]) * math.cos(seg.direction_rad) + (
+                jy - seg.start[1]
+            ) * math.sin(seg.direction_rad)
+            if end_along > limit:
+                # Joined past the planned corner's start: hand over by 5.4's distance instead.
+                self._corner_out = None
+        self._rebuild(seg)
+        self._piece, self._s = 0, 0.0
+
+    def _sync(self, t: float, est: Estimate, route: RouteView, plan_scale: float) -> None:
         seg = route.segment
         assert seg is not None
         nxt = route.next_segment
@@ -178,11 +229,15 @@ class PrecisionGuidance:
         on_out = carried and self._on_out()
         s = self._s
         self._corner_in = self._corner_out if carried else None
+        self._join = None
         self._key = key
         self._seg_index = seg.index
         self._integral = 0.0
         self._set_out(t, seg, nxt, plan_scale, route.speed_scale)
         self._piece, self._s = 0, (s if on_out else 0.0)
+        if not carried:
+            # A first segment, a resume or a route changed under the vehicle: join from the pose.
+            self._plan_join(t, est, seg, route, plan_scale)
 
     def _set_out(
         self, t: float, seg: Segment, nxt: Segment | None, plan_scale: float, speed_scale: float
@@ -294,12 +349,19 @@ class PrecisionGuidance:
             return STOP
         p = self.params
         scale, plan_scale = _yaw_scales(estimate, p)
-        self._sync(t_s, route, plan_scale)
+        self._sync(t_s, estimate, route, plan_scale)
         dt = 0.0 if self._t_prev is None else max(0.0, min(0.2, t_s - self._t_prev))
         self._t_prev = t_s
         x, y, th = estimate.x_m, estimate.y_m, estimate.heading_rad
         v_now = max(0.0, estimate.v_mps)
         pt, e = self._locate(x, y)
+        if (
+            abs(e) > p.replan_offset_m
+            or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
+        ) and t_s - self._replanned_t >= p.replan_interval_s:
+            # Far off the path (pushed, or a route changed): a new join from here.
+            self._plan_join(t_s, estimate, seg, route, plan_scale)
+            pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]
 
         remaining = seg.along_track_remaining_m(x, y)

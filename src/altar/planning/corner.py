@@ -15,23 +15,36 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from altar.vehicle.params import ROBUROC4, VehicleParams
+
 Point = tuple[float, float]
+
+
+#: The outer wheel pair keeps this below the vehicle's top wheel speed in a turn, so the
+#: controller's corrections still have room (m/s).
+TURN_WHEEL_HEADROOM_MPS = 0.14
+
+
+def _turn_wheel_speed(vehicle: VehicleParams) -> float:
+    # Rounded to the mm/s of table 4.2, so 2.59 − 0.14 is 2.45 exactly, not 2.4499999999999997.
+    return round(vehicle.max_wheel_speed_mps - TURN_WHEEL_HEADROOM_MPS, 3)
 
 
 @dataclass(frozen=True, slots=True)
 class CornerLimits:
-    """What bounds a turn (true units)."""
+    """What bounds a turn (true units). The vehicle's figures come from `for_vehicle`; the
+    defaults are the RobuROC4's."""
 
-    half_track_m: float = 0.34
-    #: Wheel-pair speed the outer pair may reach in a turn (below 2.59 m/s for headroom) (m/s).
-    max_wheel_speed_mps: float = 2.45
+    half_track_m: float = ROBUROC4.half_track_m
+    #: Wheel-pair speed the outer pair may reach in a turn (the top speed less a headroom) (m/s).
+    max_wheel_speed_mps: float = _turn_wheel_speed(ROBUROC4)
     #: Least speed of the inner pair (the angular limiter of 5.3 keeps 0.2 m/s) (m/s).
     min_wheel_speed_mps: float = 0.3
     #: Yaw acceleration of the commanded (kinematic) yaw rate the turn may ask for (rad/s²).
     max_yaw_accel_radps2: float = 3.5
     #: The controller's yaw-rate cap at speed scale 1 (table 4.2) (rad/s).
-    max_yaw_rate_radps: float = 3.51
-    max_speed_mps: float = 2.59
+    max_yaw_rate_radps: float = ROBUROC4.measured_max_yaw_rate_radps
+    max_speed_mps: float = ROBUROC4.max_wheel_speed_mps
     #: Largest offset from the current line allowed before the change-segment distance (m).
     entry_offset_m: float = 0.008
     step_m: float = 0.01
@@ -47,6 +60,16 @@ class CornerLimits:
         ):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"CornerLimits.{name} must be > 0, got {getattr(self, name)!r}")
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams) -> CornerLimits:
+        """Turn limits of this vehicle: its half track, top speed and measured yaw rate."""
+        return cls(
+            half_track_m=vehicle.half_track_m,
+            max_wheel_speed_mps=_turn_wheel_speed(vehicle),
+            max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
+            max_speed_mps=vehicle.max_wheel_speed_mps,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,3 +289,8 @@ def plan_corner(
         curvatures=tuple(fine.k),
         step_m=fine.total / n,
     )
+
+
+#: Shared with the join planner (planning/join.py): the same turn shapes and curvature limits.
+turn_shape = _shape
+curvature_limit = _curvature_limit

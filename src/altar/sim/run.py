@@ -7,7 +7,7 @@ arrived since the last cycle.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from altar.control.chain import MODE_AUTO, ChainOutput, ChainParams, OnboardChain
 from altar.control.failsafe import StopReason
@@ -49,6 +49,8 @@ class SimResult:
     aims: list[AimSample] = field(default_factory=list)
     route_finished_s: float | None = None
     stop_reason: StopReason | None = None
+    #: The duration limit ended the run (the route was not finished and stood still by then).
+    duration_limited: bool = False
 
 
 EstimatorFactory = Callable[[VehicleParams], Estimator]
@@ -69,34 +71,38 @@ def simulate(
 ) -> SimResult:
     """Run a scenario to the end of its route (plus 0.5 s standstill) or its duration limit.
 
+    The world is built from the scenario's truth; the onboard chain only from its `[robot]`
+    configuration (antenna, wheel factor, estimator; absent = the true value) and `params`, and
+    it runs on the robot's clock (offset and stepped as the scenario says), never the true time.
     The estimator: `estimator_factory` if given, else the one named by `estimator` ("fusion",
-    "passthrough"), else the controller's own (estimation/select.py: the helmsman and `*-raw`
-    names get the pass-through, every other law the fusion EKF with the configured antenna).
+    "passthrough"), else `[robot].estimator`, else the controller's own (estimation/select.py).
     """
     name = controller or scenario.controller
+    robot_params = replace(params, wheel_factor=scenario.configured_wheel_factor)
     if estimator_factory is None:
         from altar.estimation.select import estimator_factory as named_factory
         from altar.estimation.select import estimator_for_controller
 
         estimator_factory = named_factory(
-            estimator or estimator_for_controller(name), scenario.sensors.gps_antenna_m
+            estimator or scenario.robot.estimator or estimator_for_controller(name),
+            scenario.configured_antenna_m,
         )
     world = World(scenario, params)
     route = Route()
     for x, y in scenario.waypoints:
         route.add(x, y)
+    if scenario.start_segment:
+        route.select(scenario.start_segment)
     chain = OnboardChain(
         make_controller(name),
-        estimator_factory(params),
+        estimator_factory(robot_params),
         route,
         ChainParams(speed_scale=speed_scale if speed_scale is not None else scenario.speed_scale),
     )
     chain.set_mode(MODE_AUTO)
     result = SimResult(scenario, name, Trajectory())
     tr = result.trajectory
-    wheel_factor = params.wheel_factor  # the robot's configuration, not the scenario's truth
-    half_track = params.half_track_m
-    slip = scenario.vehicle.yaw_slip
+    wheel_factor = robot_params.wheel_factor  # the robot's configuration, not the truth
     limit = scenario.duration_limit_s
     segment, mode = 0, MODE_AUTO
     ended = False
@@ -105,10 +111,9 @@ def simulate(
     while True:
         st = world.state
         t = world.t
-        v = (st.v_left_mps + st.v_right_mps) * 0.5
-        omega = (st.v_right_mps - st.v_left_mps) / (2.0 * half_track) * (1.0 - slip)
+        v, omega = world.true_speeds()
         if step_no % CONTROL_EVERY_STEPS == 0 and not ended:
-            out = _control_cycle(world, chain, t, wheel_factor)
+            out = _control_cycle(world, chain, world.robot_time(t), wheel_factor)
             world.set_robot_command(out.v_mps, out.omega_radps, wheel_factor)
             segment, mode = out.segment_index, out.mode
             if record_aims:
@@ -150,6 +155,7 @@ def simulate(
             else:
                 still_since = None
         if t >= limit - 1e-9:
+            result.duration_limited = not (ended and still_since is not None)
             break
         world.step()
         step_no += 1
@@ -160,7 +166,9 @@ def feed_measurements(
     world: World, chain: OnboardChain, wheel_factor: float, *, odometry: bool = True
 ) -> None:
     """Hand the chain what has arrived since the last cycle: fixes, compass readings, odometry
-    (converted with the robot's configured wheel factor)."""
+    (converted with the robot's configured wheel factor). Arrivals are stamped by the robot's
+    clock; a fix carries its GPS time (the sentence's UTC), which the chain places itself."""
+    clock = world.robot_time
     for fix in world.pop_gps():
         chain.on_position(
             PositionMeasurement(
@@ -172,19 +180,19 @@ def feed_measurements(
                 fix.position_mode,
                 fix.satellites,
             ),
-            fix.t_arrival_s,
+            clock(fix.t_arrival_s),
         )
     for r in world.pop_compass():
-        chain.on_heading(
-            HeadingMeasurement(r.t_s, compass_deg_to_heading_rad(r.heading_deg)), r.t_s
-        )
+        t_r = clock(r.t_s)
+        chain.on_heading(HeadingMeasurement(t_r, compass_deg_to_heading_rad(r.heading_deg)), t_r)
     if odometry:
         odo = world.odometry()
+        t_o = clock(odo.t_s)
         chain.on_odometry(
             OdometryMeasurement(
-                odo.t_s, odo.v_left_base_mps * wheel_factor, odo.v_right_base_mps * wheel_factor
+                t_o, odo.v_left_base_mps * wheel_factor, odo.v_right_base_mps * wheel_factor
             ),
-            odo.t_s,
+            t_o,
         )
 
 

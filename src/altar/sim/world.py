@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from altar.geo import LocalFrame, heading_rad_to_compass_deg
 from altar.sim.scenario import Interval, Scenario
@@ -90,12 +90,16 @@ class World:
         self.params = params
         self.frame = frame if frame is not None else LocalFrame.at(*scenario.origin)
         s = scenario.start
-        self.state = VehicleState(s.x_m, s.y_m, math.radians(s.heading_deg), 0.0, 0.0)
+        self.state = VehicleState(s.x_m, s.y_m, math.radians(s.heading_deg), s.v_mps, s.v_mps)
         self.t = 0.0
         self._steps = 0
-        self._command = (0.0, 0.0)
+        # A vehicle that starts moving keeps moving until the robot commands otherwise.
+        self._command = (s.v_mps, 0.0)
         self._sensors = scenario.sensors
-        self._slip = scenario.vehicle.yaw_slip
+        self._vehicle = scenario.vehicle
+        self._slip = scenario.vehicle.yaw_slip_at(s.x_m, s.y_m)
+        self._drift = scenario.vehicle.drift_mps
+        self._last_arrival = -math.inf
         # The true vehicle's wheels are what the scenario says; the model's speeds are true units.
         self._true_wheel_factor = scenario.vehicle.wheel_factor
         # Mounting misalignment only exists for the calibration of `altar robot`.
@@ -105,6 +109,7 @@ class World:
         self._rng_mag = random.Random(seed * 7919 + 2)
         self._rng_odo = random.Random(seed * 7919 + 3)
         self._rng_degauss = random.Random(seed * 7919 + 4)
+        self._rng_jitter = random.Random(seed * 7919 + 5)
         self._degauss_signs: dict[int, float] = {}
         self._gps_k = 0
         self._mag_k = 0
@@ -133,14 +138,28 @@ class World:
 
     def step(self) -> None:
         """One dynamics step of DYNAMICS_DT_S."""
-        self.state = step(self.state, self._command, DYNAMICS_DT_S, self.params, self._slip)
+        st = step(self.state, self._command, DYNAMICS_DT_S, self.params, self._slip)
+        dx, dy = self._drift
+        if dx or dy:
+            st = replace(st, x_m=st.x_m + dx * DYNAMICS_DT_S, y_m=st.y_m + dy * DYNAMICS_DT_S)
+        self.state = st
+        self._slip = self._vehicle.yaw_slip_at(st.x_m, st.y_m)
         self._steps += 1
         self.t = self._steps * DYNAMICS_DT_S
         self._sample_sensors()
 
     def true_speeds(self) -> tuple[float, float]:
-        """True (v m/s, ω rad/s) of the centre."""
+        """True (v m/s, ω rad/s) of the centre (v along the heading; the drift is apart)."""
         return self.state.speeds(self.params.half_track_m, self._slip)
+
+    def robot_time(self, t: float) -> float:
+        """The robot's clock at true (GPS) time t: offset, plus every step it has taken."""
+        s = self._sensors
+        r = t + s.gps_clock_offset_s
+        for at, jump in s.gps_clock_steps:  # sorted; `at` is a reading of the robot's clock
+            if r >= at:
+                r += jump
+        return r
 
     # --- sensors -------------------------------------------------------------------------
     def _sample_sensors(self) -> None:
@@ -170,13 +189,18 @@ class World:
         g = self._rng_gps.gauss
         nx, ny = (g(0.0, sigma), g(0.0, sigma)) if sigma > 0.0 else (0.0, 0.0)
         # Antenna velocity: centre velocity plus ω × lever arm; noisy like the position.
-        vx = v * c - w * ry + (g(0.0, sigma) if sigma > 0.0 else 0.0)
-        vy = v * sn + w * rx + (g(0.0, sigma) if sigma > 0.0 else 0.0)
+        dx, dy = self._drift
+        vx = v * c - w * ry + dx + (g(0.0, sigma) if sigma > 0.0 else 0.0)
+        vy = v * sn + w * rx + dy + (g(0.0, sigma) if sigma > 0.0 else 0.0)
         speed = math.hypot(vx, vy)
         course = heading_rad_to_compass_deg(math.atan2(vy, vx)) if speed > 1e-9 else 0.0
+        jitter = self._rng_jitter.uniform(0.0, s.gps_latency_jitter_s)
+        # A serial line is FIFO: a fix never overtakes the one before it.
+        arrival = max(t_fix + s.gps_latency_s + jitter, self._last_arrival)
+        self._last_arrival = arrival
         return GpsFix(
             t_fix,
-            t_fix + s.gps_latency_s,
+            arrival,
             st.x_m + rx + nx,
             st.y_m + ry + ny,
             SIM_ALTITUDE_M,

@@ -1,0 +1,318 @@
+"""Joining a line from any pose: a planned, feasible path instead of a large tracking error.
+
+A tracking law steering a large cross-track or heading error through saturated yaw-rate and
+wheel limiters is a nonlinear loop: it can settle into a limit cycle (the `default` law of the
+last round did, ±0.65 m from 1 m beside the line). Here the large error never reaches the law.
+From the vehicle's pose the planner builds a path that ends ON the line and tangent to it:
+
+    [lead-in straight, to slow down] · turn 1 (to an intercept angle) · straight · turn 2 (onto
+    the line)
+
+Each turn is clothoid – arc – clothoid (planning/corner.py's shape), with its curvature within
+what the wheel pairs and the yaw-rate cap allow at the join speed and its curvature rate within
+the yaw acceleration, so the path is drivable and the tracker only ever sees small errors. Among
+the intercept angles and both turning senses, the shortest path that approaches the line from
+one side (no crossing: no overshoot) and joins it before `max_end_m` wins. Turns are forward
+only, so there is no reversal and no pivot (r.3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from altar.planning.corner import Corner, CornerLimits, curvature_limit, turn_shape
+
+Point = tuple[float, float]
+
+#: Intercept angles tried (deg), both senses; fine near zero so small offsets join gently.
+_INTERCEPTS_DEG = (
+    1.0,
+    2.0,
+    3.5,
+    5.0,
+    7.5,
+    10.0,
+    14.0,
+    19.0,
+    25.0,
+    32.0,
+    40.0,
+    50.0,
+    60.0,
+    72.0,
+    85.0,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class JoinParams:
+    """Tunables of the join planner (true units)."""
+
+    #: Highest speed planned for a join (m/s), before the speed scale.
+    max_speed_mps: float = 1.3
+    #: Fraction of the curvature the limits allow, kept as tracking headroom.
+    curvature_fraction: float = 0.8
+    #: No join is planned within these of the line (m, rad): the tracker's linear range.
+    on_line_m: float = 0.03
+    on_line_rad: float = math.radians(4.0)
+    #: Once the path comes this close to the line heading along it, it must stay this close
+    #: (m): inside the r.1 band with a margin for tracking.
+    band_m: float = 0.03
+    #: Deceleration planned on the lead-in (m/s²).
+    decel_mps2: float = 2.0
+    #: Sampling step (m).
+    step_m: float = 0.01
+
+
+@dataclass(frozen=True, slots=True)
+class _Candidate:
+    length_m: float
+    end_along_m: float
+    turn1: float
+    straight_m: float
+    turn2: float
+
+
+def _turn_samples(
+    turn: float, kappa: float, clothoid: float, heading: float
+) -> tuple[list[float], list[float], list[float], float] | None:
+    """A turn started at the origin with `heading`, in the line's frame: along and lateral
+    offsets and headings of its samples, and its length."""
+    if abs(turn) < 1e-9:
+        return [0.0], [0.0], [heading], 0.0
+    shape = turn_shape(turn, kappa, clothoid, 0.05)
+    if shape is None:
+        return None
+    c, s = math.cos(heading), math.sin(heading)
+    us = [c * x - s * y for x, y in zip(shape.xs, shape.ys, strict=True)]
+    ws = [s * x + c * y for x, y in zip(shape.xs, shape.ys, strict=True)]
+    hs = [heading + (1.0 if turn >= 0 else -1.0) * abs(t) for t in shape.th]
+    return us, ws, hs, shape.total
+
+
+def _rot(dx: float, dy: float, h: float) -> tuple[float, float]:
+    c, s = math.cos(h), math.sin(h)
+    return c * dx - s * dy, s * dx + c * dy
+
+
+def _excursion(ws: list[float], hs: list[float], band_m: float) -> float:
+    """How far the path leaves the band after it first enters it heading along the line: what
+    the metrics would count as overshoot once the segment is acquired (m, 0 = none)."""
+    worst = 0.0
+    inside = False
+    for w, h in zip(ws, hs, strict=True):
+        if not inside:
+            inside = abs(w) <= band_m and math.cos(h) > 0.0
+        if inside:
+            worst = max(worst, abs(w) - band_m)
+    return worst
+
+
+def _search(
+    w0: float,
+    phi0: float,
+    lead_m: float,
+    kappa: float,
+    clothoid: float,
+    max_end_m: float,
+    band_m: float,
+) -> tuple[tuple[int, int, float], _Candidate] | None:
+    """The best joining path (rank key, candidate) in the line frame (start at along 0,
+    lateral w0, heading phi0
+    relative to the line, then lead_m straight), ranked: never leaves the band once it has
+    entered it heading along the line (no overshoot), joins before max_end_m, then shortest.
+    None when no candidate joins at all."""
+    n_lead = max(1, math.ceil(lead_m / 0.05))
+    lead_w = [w0 + lead_m * math.sin(phi0) * i / n_lead for i in range(n_lead + 1)]
+    lead_h = [phi0] * (n_lead + 1)
+    w_l = lead_w[-1]
+    u_l = lead_m * math.cos(phi0)
+    ranked: list[tuple[tuple[int, int, float], _Candidate]] = []
+    for deg in _INTERCEPTS_DEG:
+        for sign in (1.0, -1.0):
+            phi_i = sign * math.radians(deg)
+            base = math.atan2(math.sin(phi_i - phi0), math.cos(phi_i - phi0))
+            for turn1 in (base, base - math.copysign(2.0 * math.pi, base)):
+                if abs(turn1) > 1.75 * math.pi:
+                    continue
+                t1 = _turn_samples(turn1, kappa, clothoid, phi0)
+                t2 = _turn_samples(-phi_i, kappa, clothoid, phi_i)
+                if t1 is None or t2 is None:
+                    continue
+                w1 = w_l + t1[1][-1]
+                # The straight must run towards the line from the side the vehicle is on.
+                if w1 * phi_i > 0.0 or abs(w1) < 1e-9:
+                    continue
+                d = -(w1 + t2[1][-1]) / math.sin(phi_i)
+                if d < 0.0:
+                    continue
+                w2 = w1 + d * math.sin(phi_i)
+                ws = [*lead_w, *(w_l + w for w in t1[1]), *(w2 + w for w in t2[1])]
+                hs = [*lead_h, *t1[2], *t2[2]]
+                bad = _excursion(ws, hs, band_m)
+                end = u_l + t1[0][-1] + d * math.cos(phi_i) + t2[0][-1]
+                cand = _Candidate(lead_m + t1[3] + d + t2[3], end, turn1, d, -phi_i)
+                late = 0 if end <= max_end_m else 1
+                key = (1 if bad > 0.0 else 0, late, bad if bad > 0.0 else cand.length_m)
+                ranked.append((key, cand))
+    if not ranked:
+        return None
+    return min(ranked, key=lambda rc: rc[0])
+
+
+def needs_join(lateral_m: float, heading_error_rad: float, p: JoinParams) -> bool:
+    """Whether the pose is outside the tracker's linear range of the line."""
+    return abs(lateral_m) > p.on_line_m or abs(heading_error_rad) > p.on_line_rad
+
+
+def plan_join(
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    v_mps: float,
+    line_start: Point,
+    line_heading_rad: float,
+    max_end_m: float,
+    yaw_scale: float,
+    speed_scale: float,
+    limits: CornerLimits,
+    p: JoinParams,
+) -> Corner | None:
+    """A drivable path from the pose onto the line (through line_start at line_heading_rad),
+    joining it at most max_end_m along it from the pose's projection where possible.
+
+    Returned as a sampled Corner whose `corner` is the joining point on the line and whose
+    `speed_mps` is the join speed. None when the pose is already on the line.
+    """
+    ch, sh = math.cos(line_heading_rad), math.sin(line_heading_rad)
+    rx, ry = x_m - line_start[0], y_m - line_start[1]
+    w0 = -sh * rx + ch * ry
+    phi0 = math.atan2(
+        math.sin(heading_rad - line_heading_rad), math.cos(heading_rad - line_heading_rad)
+    )
+    if not needs_join(w0, phi0, p):
+        return None
+    v_design = min(p.max_speed_mps, limits.max_speed_mps) * speed_scale
+    v_design = max(v_design, 2.0 * limits.min_wheel_speed_mps)
+    # At the join speed after a straight lead-in that slows down to it, or (already moving
+    # faster) turning at once at the speed the vehicle has, if it can turn at all there.
+    best: tuple[tuple[int, int, float], _Candidate, float, float, float] | None = None
+    for v_j in (v_design, v_mps):
+        if v_j < v_design - 1e-9 or (v_j is v_mps and v_mps <= v_design):
+            continue
+        k_lim = curvature_limit(v_j, yaw_scale, speed_scale, limits)
+        if not k_lim > 0.25:
+            continue
+        kappa = k_lim * p.curvature_fraction
+        clothoid = max(0.05, v_j * v_j * kappa / (yaw_scale * limits.max_yaw_accel_radps2))
+        lead = max(0.0, (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2))
+        found = _search(w0, phi0, lead, kappa, clothoid, max_end_m, p.band_m)
+        if found is not None and (best is None or found[0] < best[0]):
+            best = (found[0], found[1], v_j, kappa, clothoid)
+    if best is None:
+        return None
+    _, cand, v_j, kappa, clothoid = best
+    lead = max(0.0, (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2))
+    return _sample(
+        (x_m, y_m),
+        heading_rad,
+        lead,
+        cand,
+        kappa,
+        clothoid,
+        v_j,
+        line_start,
+        line_heading_rad,
+        p.step_m,
+    )
+
+
+def _sample(
+    start: Point,
+    heading: float,
+    lead_m: float,
+    cand: _Candidate,
+    kappa: float,
+    clothoid: float,
+    v_j: float,
+    line_start: Point,
+    line_heading: float,
+    step: float,
+) -> Corner:
+    """Integrate the curvature profile of lead-in, turn 1, straight, turn 2 at `step`."""
+    pieces: list[tuple[str, float, float]] = []  # (kind, length, signed turn)
+    if lead_m > 0.0:
+        pieces.append(("line", lead_m, 0.0))
+    for turn in (cand.turn1, None, cand.turn2):
+        if turn is None:
+            if cand.straight_m > 0.0:
+                pieces.append(("line", cand.straight_m, 0.0))
+            continue
+        if abs(turn) < 1e-9:
+            continue
+        shape = turn_shape(turn, kappa, clothoid, step)
+        if shape is not None:
+            pieces.append(("turn", shape.total, turn))
+    x, y, h = start[0], start[1], heading
+    xs, ys, hs, ks = [x], [y], [h], [0.0]
+    for kind, length, turn in pieces:
+        n = max(1, math.ceil(length / step))
+        ds = length / n
+        if kind == "line":
+            for _ in range(n):
+                x += math.cos(h) * ds
+                y += math.sin(h) * ds
+                xs.append(x)
+                ys.append(y)
+                hs.append(h)
+                ks.append(0.0)
+            continue
+        sign = 1.0 if turn >= 0.0 else -1.0
+        a = abs(turn)
+        k_peak = kappa if clothoid * kappa < a else a / clothoid
+        arc = max(0.0, (a - clothoid * k_peak) / k_peak)
+
+        def k_at(s: float, c: float = clothoid, kp: float = k_peak, ar: float = arc) -> float:
+            total = 2.0 * c + ar
+            if s < c:
+                return kp * s / c
+            if s > c + ar:
+                return kp * max(0.0, total - s) / c
+            return kp
+
+        # Scale so the turn's heading change is exact whatever the discretisation.
+        raw = sum(k_at((i + 0.5) * ds) for i in range(n)) * ds
+        f = a / raw if raw > 0.0 else 1.0
+        for i in range(n):
+            km = k_at((i + 0.5) * ds) * f * sign
+            hm = h + km * ds * 0.5
+            x += math.cos(hm) * ds
+            y += math.sin(hm) * ds
+            h += km * ds
+            xs.append(x)
+            ys.append(y)
+            hs.append(h)
+            ks.append(k_at((i + 1) * ds) * f * sign)
+    # Equal spacing for the sampled piece: resample at the mean step (spacings differ only by
+    # the pieces' rounding, well under a millimetre).
+    total = 0.0
+    for i in range(1, len(xs)):
+        total += math.hypot(xs[i] - xs[i - 1], ys[i] - ys[i - 1])
+    ds_mean = total / max(1, len(xs) - 1)
+    ch, sh = math.cos(line_heading), math.sin(line_heading)
+    u_end = ch * (xs[-1] - line_start[0]) + sh * (ys[-1] - line_start[1])
+    join_point = (line_start[0] + u_end * ch, line_start[1] + u_end * sh)
+    return Corner(
+        corner=join_point,
+        turn_rad=hs[-1] - heading,
+        tangent_m=0.0,
+        speed_mps=v_j,
+        max_curvature_per_m=kappa,
+        clothoid_m=clothoid,
+        xs=tuple(xs),
+        ys=tuple(ys),
+        headings=tuple(hs),
+        curvatures=tuple(ks),
+        step_m=ds_mean,
+    )
