@@ -14,6 +14,7 @@ from altar.geo import LocalFrame
 from altar.protocol import (
     AimStatus,
     BatteryStatus,
+    DiagnosticsStatus,
     DifferentialStatus,
     GuidanceFlag,
     GuidanceStatus,
@@ -155,6 +156,29 @@ def test_no_fix_and_non_finite_values_make_valid_json() -> None:
     assert m["pose"]["position_mode_name"] == "no fix" and m["pose"]["speed_mps"] is None
     assert m["guidance"]["xte_m"] is None and m["guidance"]["distance_m"] is None
     json.dumps(m, allow_nan=False)
+
+
+def test_diagnostics_panel_from_status_0x15() -> None:
+    t = Telemetry(origin=(LAT0, LON0))
+    assert "diagnostics" not in t.live_message(0.0)
+    # Before the chain settles: latency and clock unknown (NaN → null), the configured lever arm.
+    nan = math.nan
+    t.apply(DiagnosticsStatus(nan, nan, nan, -0.5, 0.25, 1.0, 1.0, 0, 0), 1.0)
+    d = t.live_message(1.0)["diagnostics"]
+    assert d["gps_latency_s"] is None and d["clock_offset_s"] is None
+    assert d["correction_age_s"] is None and not d["clock_settled"]
+    assert (d["antenna_x_m"], d["antenna_y_m"], d["lever_arm_learnt"]) == (-0.5, 0.25, False)
+    assert (d["suspect"], d["suspect_name"], d["configuration_suspect"]) == (0, "none", False)
+    json.dumps(t.live_message(1.0), allow_nan=False)
+    # Settled, lever arm learnt, antenna suspect (flags bit0 | bit3 | bit4).
+    t.apply(DiagnosticsStatus(0.05, 3600.3, nan, -0.48, 0.27, 0.75, 1.02, 0x19, 1), 2.0)
+    d = t.live_message(2.0)["diagnostics"]
+    assert d["gps_latency_s"] == pytest.approx(0.05) and d["clock_offset_s"] == 3600.3
+    assert d["clock_settled"] and d["lever_arm_learnt"] and d["configuration_suspect"]
+    assert (d["antenna_x_m"], d["antenna_y_m"]) == (-0.48, 0.27)
+    assert (d["yaw_rate_scale"], d["speed_scale"]) == (0.75, 1.02)
+    assert (d["suspect"], d["suspect_name"]) == (1, "antenna position")
+    assert not d["recording"] and not d["corrections_flowing"]
 
 
 def test_params_are_validated() -> None:

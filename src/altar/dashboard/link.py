@@ -39,6 +39,7 @@ DEFAULT_RATES: dict[SensorId, float] = {
     SensorId.DIFFERENTIAL: 10.0,
     SensorId.GPS: 2.0,
     SensorId.BATTERY: 1.0,
+    SensorId.DIAGNOSTICS: 1.0,
 }
 
 #: A command that gets no answer within this many seconds is reported as such to the page.

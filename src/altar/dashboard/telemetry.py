@@ -18,6 +18,8 @@ from altar.geo import GeoError, LocalFrame, compass_deg_to_heading_rad
 from altar.protocol import (
     AimStatus,
     BatteryStatus,
+    DiagnosticsFlag,
+    DiagnosticsStatus,
     DifferentialStatus,
     GpsStatus,
     GuidanceFlag,
@@ -26,7 +28,7 @@ from altar.protocol import (
     PoseStatus,
     Status,
 )
-from altar.protocol.codes import NO_FIX, NO_SEGMENT
+from altar.protocol.codes import NO_FIX, NO_SEGMENT, suspect_meaning
 from altar.vehicle import ROBUROC4
 
 POSITION_MODE_NAMES = {0: "autonomous", 1: "differential", 2: "RTK float", 3: "RTK fixed"}
@@ -63,6 +65,26 @@ def _r(v: float, nd: int = 3) -> float | None:
     return round(v, nd) if math.isfinite(v) else None
 
 
+def diagnostics_fields(d: DiagnosticsStatus) -> dict[str, Any]:
+    """Status 0x15 for the Diagnostics panel: NaN (not known yet) as null, flags as booleans."""
+    return {
+        "gps_latency_s": _r(d.gps_latency_s, 4),
+        "clock_offset_s": _r(d.clock_offset_s, 3),
+        "correction_age_s": _r(d.correction_age_s, 1),
+        "antenna_x_m": _r(d.antenna_x_m, 3),
+        "antenna_y_m": _r(d.antenna_y_m, 3),
+        "yaw_rate_scale": _r(d.yaw_rate_scale, 4),
+        "speed_scale": _r(d.speed_scale, 4),
+        "clock_settled": bool(d.flags & DiagnosticsFlag.CLOCK_SETTLED),
+        "lever_arm_learnt": bool(d.flags & DiagnosticsFlag.LEVER_ARM_LEARNT),
+        "recording": bool(d.flags & DiagnosticsFlag.RECORDING),
+        "corrections_flowing": bool(d.flags & DiagnosticsFlag.CORRECTIONS_FLOWING),
+        "configuration_suspect": bool(d.flags & DiagnosticsFlag.CONFIGURATION_SUSPECT),
+        "suspect": d.suspect,
+        "suspect_name": suspect_meaning(d.suspect),
+    }
+
+
 class Telemetry:
     """The latest statuses, the route, the trail and the cross-track history."""
 
@@ -82,6 +104,7 @@ class Telemetry:
         self.gps: GpsStatus | None = None
         self.aim: AimStatus | None = None
         self.aim_t = -math.inf
+        self.diagnostics: DiagnosticsStatus | None = None
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.params.trail_max_points)
         self.xte: deque[tuple[float, float | None]] = deque()
         self._next_xte_t = -math.inf
@@ -125,6 +148,8 @@ class Telemetry:
             self.gps = status
         elif isinstance(status, AimStatus):
             self.aim, self.aim_t = status, t_unix_s
+        elif isinstance(status, DiagnosticsStatus):
+            self.diagnostics = status
         else:
             return
         self.version += 1
@@ -241,6 +266,8 @@ class Telemetry:
             xy = self.local(self.gps.lat_deg, self.gps.lon_deg)
             if xy is not None:
                 msg["gps"] = {"x": round(xy[0], 3), "y": round(xy[1], 3)}
+        if self.diagnostics is not None:
+            msg["diagnostics"] = diagnostics_fields(self.diagnostics)
         aim_fresh = now_unix_s - self.aim_t <= self.params.aim_timeout_s
         in_auto = g is not None and g.mode == Mode.AUTO
         if self.aim is not None and aim_fresh and in_auto:

@@ -321,8 +321,23 @@
       set("g-stop", g.safety_stop ? "ACTIVE (set a mode to clear)" : "no");
       $("g-stop").className = g.safety_stop ? "bad" : "";
     }
+    if (t.diagnostics) renderDiagnostics(t.diagnostics);
     if (t.xte_tail) addXte(t.xte_tail);
     renderActive();
+  }
+
+  // Status 0x15: null = not known yet (the chain has not settled or learnt it).
+  function renderDiagnostics(d) {
+    set("d-latency", d.gps_latency_s === null ? "–" : `${(d.gps_latency_s * 1000).toFixed(0)} ms`);
+    set("d-clock", d.clock_settled && d.clock_offset_s !== null
+      ? `${d.clock_offset_s >= 0 ? "+" : ""}${d.clock_offset_s.toFixed(3)} s` : "settling…");
+    $("d-clock").className = d.clock_settled ? "" : "warn";
+    set("d-lever", d.antenna_x_m === null || d.antenna_y_m === null ? "–"
+      : `${d.antenna_x_m.toFixed(3)}, ${d.antenna_y_m.toFixed(3)} m (${d.lever_arm_learnt ? "learnt" : "configured"})`);
+    set("d-scales", d.yaw_rate_scale === null || d.speed_scale === null ? "–"
+      : `yaw ${d.yaw_rate_scale.toFixed(3)}, speed ${d.speed_scale.toFixed(3)}`);
+    set("d-suspect", d.configuration_suspect ? `${d.suspect_name} (check the configuration)` : "none");
+    $("d-suspect").className = d.configuration_suspect ? "bad" : "good";
   }
 
   // ------------------------------------------------------------------ controls
