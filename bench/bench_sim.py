@@ -9,7 +9,7 @@ from pathlib import Path
 from altar.estimation.measurements import Estimate
 from altar.guidance import RouteView, make_controller
 from altar.planning import Route
-from altar.sim.metrics import score
+from altar.sim.metrics import score_scenario
 from altar.sim.run import simulate
 from altar.sim.scenario import builtin_scenario
 from altar.vehicle import ROBUROC4, VehicleState, body_speeds, step, wheel_speeds
@@ -22,7 +22,7 @@ def _sim_rate(log: bool) -> float:
     sc = builtin_scenario("seed-route-full")
     t0 = time.perf_counter()
     r = simulate(sc, "helmsman", record_aims=log)
-    score(r.trajectory, sc.waypoints, sc.duration_limit_s)
+    score_scenario(r.trajectory, sc, safety_stop=r.stop_reason is not None)
     if log:
         with tempfile.TemporaryDirectory() as d:
             r.trajectory.write_csv(Path(d) / "run.csv")

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from altar.sim.metrics import score
+from altar.sim.metrics import log_safety_stop, score
+from altar.sim.scenario import DEFAULT_ORIGIN
 from altar.sim.trajectory import Trajectory
 
 
@@ -68,3 +69,166 @@ def test_segment_membership_uses_the_worksheets_change_distance():
     pts = [(8.97, 0.0, 0.0), (8.98, 0.0, 0.0), (8.99, 0.0, 0.0)]
     sc = score(_traj(pts), [(0, 0), (10, 0), (10, 10)], 300)
     assert sc.segment == [0, 1, 1]
+
+
+# Version 2 metrics (simulation.md, "New metrics"): hand-built trajectories, exact numbers.
+
+
+def _rows(points, dt=0.01, v=1.0, mode=1, segment=0):
+    """Rows (t, x, y, heading) moving at v, then the standstill the contract ends a run with."""
+    tr = Trajectory()
+    for i, (x, y, h) in enumerate(points):
+        tr.append(i * dt, x, y, h, v, 0.0, v, v, segment, mode)
+    return tr
+
+
+def _stand(tr, n=60, dt=0.01, mode=1, segment=-1):
+    t0, x, y, h = tr.t[-1], tr.x[-1], tr.y[-1], tr.heading[-1]
+    for k in range(1, n + 1):
+        tr.append(t0 + k * dt, x, y, h, 0.0, 0.0, 0.0, 0.0, segment, mode)
+    return tr
+
+
+def _join_from_3m_off():
+    # From (0, 3) straight at the line y = 0 at 45°, on it at (3, 0), then along it to (20, 0);
+    # a 45 mm bump at s = 4.99 (1.99 m past acquisition: not settled), 30 mm at s = 5.0 (settled)
+    # and −20 mm at s = 10.
+    pts = [(0.25 * k, 3.0 - 0.25 * k, -math.pi / 4) for k in range(12)]
+    bumps = {4.99: 0.045, 5.0: 0.03, 10.0: -0.02}
+    xs = [3.0 + 0.25 * k for k in range(69)] + [4.99]
+    for x in sorted(xs):
+        pts.append((x, bumps.get(x, 0.0), 0.0))
+    return _stand(_rows(pts))
+
+
+def test_join_from_3m_off_acquires_3m_along_and_settles_2m_later():
+    m = score(_join_from_3m_off(), [(0, 0), (20, 0)], 300).metrics
+    seg = m["segments"][0]
+    assert seg["acquired"] and seg["acquire_m"] == 3.0 and m["acquire_m"] == 3.0
+    # The join (3 m out) is not scored; the bump 1.99 m past acquisition is scored, not settled.
+    assert m["max_xte_m"] == 0.045 and seg["max_xte_m"] == 0.045
+    assert m["settled_max_xte_m"] == 0.03 and seg["settled_max_xte_m"] == 0.03
+    settled = 61 + 60  # s = 5.0, 5.25, …, 20.0, and the 60 standstill samples at the end
+    rms = math.sqrt((0.03**2 + 0.02**2) / settled)
+    assert m["settled_rms_xte_m"] == pytest.approx(rms, rel=1e-12)
+    assert seg["settled_rms_xte_m"] == m["settled_rms_xte_m"]
+    scored = 70 + 60  # s = 3.0 … 20.0 every 0.25 m, 4.99, and the standstill
+    assert m["rms_xte_m"] == pytest.approx(
+        math.sqrt((0.045**2 + 0.03**2 + 0.02**2) / scored), rel=1e-12
+    )
+    assert m["reached"] and m["safety_stop"] is False and m["duration_limited"] is False
+
+
+def test_the_settled_margin_is_two_metres_past_acquisition():
+    # Acquired at s = 1.0 on the line; a 40 mm error at s = 2.999 and 35 mm at s = 3.0.
+    pts = [(0.0, 0.5, 0.0), (1.0, 0.0, 0.0), (2.999, 0.04, 0.0), (3.0, 0.035, 0.0)]
+    pts += [(4.0, 0.0, 0.0), (10.0, 0.0, 0.0)]
+    m = score(_stand(_rows(pts)), [(0, 0), (10, 0)], 300).metrics
+    assert m["acquire_m"] == 1.0
+    assert m["max_xte_m"] == 0.04 and m["settled_max_xte_m"] == 0.035
+
+
+def test_acquire_is_floored_at_zero_and_measured_from_the_first_sample_in_the_segment():
+    # Starts 2 m before the first waypoint, on the line: acquired at once, s = −2 − (−2) = 0.
+    pts = [(-2.0 + 0.5 * k, 0.0, 0.0) for k in range(25)]
+    m = score(_stand(_rows(pts)), [(0, 0), (10, 0)], 300).metrics
+    assert m["acquire_m"] == 0.0 and m["segments"][0]["acquire_m"] == 0.0
+    # Moving backwards along the line before acquiring (standing, v = 0): floored at 0.
+    tr = Trajectory()
+    tr.append(0.0, 1.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 1)
+    tr.append(0.01, 0.5, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0, 1)
+    tr.append(0.02, 3.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0, 1)
+    assert score(tr, [(0, 0), (10, 0)], 300).metrics["acquire_m"] == 0.0
+
+
+def _corner(second_leg_x):
+    # Along segment 0 to x = 9 (inside the 1.02 m change distance of the right angle at (10, 0):
+    # segment 1 from there, s = 0, 1 m left of it), then to the line x = second_leg_x and north.
+    pts = [(0.25 * k, 0.0, 0.0) for k in range(37)]
+    pts += [(9.0 + 0.25 * k * (second_leg_x - 9.0), 0.25 * k, math.pi / 4) for k in range(1, 5)]
+    pts += [(second_leg_x, 1.0 + 0.25 * k, math.pi / 2) for k in range(1, 37)]
+    return _stand(_rows(pts))
+
+
+def test_top_level_acquire_is_the_largest_over_segments():
+    sc = score(_corner(10.0), [(0, 0), (10, 0), (10, 10)], 300)
+    m = sc.metrics
+    assert [s["acquire_m"] for s in m["segments"]] == [0.0, 1.0]
+    assert m["acquire_m"] == 1.0
+    assert m["settled_max_xte_m"] == 0.0 and m["settled_rms_xte_m"] == 0.0
+
+
+def test_a_segment_never_acquired_has_null_join_and_settled_figures():
+    m = score(_corner(10.25), [(0, 0), (10, 0), (10, 10)], 300).metrics
+    first, second = m["segments"]
+    assert first["acquired"] and first["acquire_m"] == 0.0 and first["settled_max_xte_m"] == 0.0
+    assert second["acquired"] is False
+    assert second["acquire_m"] is None
+    assert second["settled_max_xte_m"] is None and second["settled_rms_xte_m"] is None
+    # The run fails as a whole: the top-level join and settled figures are null, not segment 0's.
+    assert m["acquire_m"] is None
+    assert m["settled_max_xte_m"] is None and m["settled_rms_xte_m"] is None
+    assert m["max_xte_m"] == 1.0  # version 1: the unacquired segment counts with all its samples
+
+
+def test_a_short_acquired_segment_without_settled_samples_pools_the_others():
+    # Segment 1 is 1.5 m long: acquired, but never 2 m past acquisition.
+    pts = [(0.25 * k, 0.0, 0.0) for k in range(40)] + [
+        (10.0, 0.25 * k, math.pi / 2) for k in range(7)
+    ]
+    m = score(_stand(_rows(pts)), [(0, 0), (10, 0), (10, 1.5)], 300).metrics
+    assert m["segments"][1]["acquired"] and m["segments"][1]["settled_max_xte_m"] is None
+    assert m["settled_max_xte_m"] == 0.0
+
+
+def test_start_segment_scores_from_that_segment_on():
+    # A resume on the last segment of a U: the vehicle drives west along y = 10 from x = 8.
+    route = [(0, 0), (10, 0), (10, 10), (0, 10)]
+    tr = _stand(_rows([(8.0 - 0.25 * k, 10.0, math.pi) for k in range(33)]))
+    m = score(tr, route, 300, start_segment=2).metrics
+    assert [s["segment"] for s in m["segments"]] == [2]
+    assert m["acquire_m"] == 0.0 and m["settled_max_xte_m"] == 0.0 and m["reached"]
+    # Without it the first sample is in segment 0, which it never leaves (x < 8.98).
+    m0 = score(tr, route, 300).metrics
+    assert m0["segments"][0]["acquired"] is False and not m0["reached"]
+
+
+def test_safety_stop_from_the_log_mode_column():
+    line = [(0.25 * k, 0.0, 0.0) for k in range(10)]
+    # Auto, then mode 2 while the controller still follows segment 0: a failsafe stop.
+    stopped = _stand(_rows(line), mode=2, segment=0)
+    assert log_safety_stop(stopped)
+    m = score(stopped, [(0, 0), (10, 0)], 300).metrics
+    assert m["safety_stop"] is True and m["reached"] is False and m["duration_limited"] is False
+    # Finished (segment −1), then the operator switches to manual: not a safety stop.
+    done = _stand(_rows([*line, (10.0, 0.0, 0.0)]), mode=1, segment=-1)
+    _stand(done, n=10, mode=2, segment=-1)
+    assert not log_safety_stop(done)
+    assert score(done, [(0, 0), (10, 0)], 300).metrics["safety_stop"] is False
+    # altar sim knows its stop reason: the keyword wins over the log.
+    assert score(stopped, [(0, 0), (10, 0)], 300, safety_stop=False).metrics["safety_stop"] is False
+
+
+def test_duration_limited_when_the_limit_ends_the_run():
+    moving = _rows([(0.01 * k, 0.0, 0.0) for k in range(501)])  # t = 0 … 5 s, still moving
+    m = score(moving, [(0, 0), (100, 0)], 5.0).metrics
+    assert m["duration_limited"] is True and m["reached"] is False
+    assert score(moving, [(0, 0), (100, 0)], 10.0).metrics["duration_limited"] is False
+    # Standing still but not finished when the limit comes: the limit ended it too.
+    stuck = _stand(_rows([(0.01 * k, 0.0, 0.0) for k in range(101)]), n=400, segment=0)
+    assert score(stuck, [(0, 0), (100, 0)], stuck.t[-1]).metrics["duration_limited"] is True
+    # Finished and stood still exactly at the limit: the run ended by itself.
+    done = _stand(_rows([(0.25 * k, 0.0, 0.0) for k in range(41)]))
+    assert score(done, [(0, 0), (10, 0)], done.t[-1]).metrics["duration_limited"] is False
+
+
+def test_origin_is_always_present():
+    tr = _stand(_rows([(0.25 * k, 0.0, 0.0) for k in range(41)]))
+    m = score(tr, [(0, 0), (10, 0)], 300, origin=(55.5, 12.25)).metrics
+    assert m["origin"] == {"lat": 55.5, "lon": 12.25}
+    assert score(tr, [(0, 0), (10, 0)], 300).metrics["origin"] == {
+        "lat": DEFAULT_ORIGIN[0],
+        "lon": DEFAULT_ORIGIN[1],
+    }
+    empty = score(Trajectory(), [(0, 0), (10, 0)], 300, origin=(1.0, 2.0)).metrics
+    assert empty["origin"] == {"lat": 1.0, "lon": 2.0} and empty["acquire_m"] is None

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from altar.cli import main
-from altar.sim.metrics import score
+from altar.sim.metrics import score_scenario
 from altar.sim.run import simulate
 from altar.sim.scenario import load_scenario
 from altar.sim.trajectory import COLUMNS, Trajectory
@@ -20,7 +20,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 def _metrics(name, controller="helmsman", **kw):
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     r = simulate(sc, controller, **kw)
-    return r, score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
+    return r, score_scenario(r.trajectory, sc, safety_stop=r.stop_reason is not None).metrics
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +82,12 @@ def test_json_log_and_recompute(tmp_path, capsys):
         "reverse_s",
         "route_time_s",
         "reached",
+        "acquire_m",
+        "settled_max_xte_m",
+        "settled_rms_xte_m",
+        "safety_stop",
+        "duration_limited",
+        "origin",
         "segments",
     }
     assert set(metrics["segments"][0]) == {
@@ -90,6 +96,9 @@ def test_json_log_and_recompute(tmp_path, capsys):
         "max_xte_m",
         "rms_xte_m",
         "max_overshoot_m",
+        "acquire_m",
+        "settled_max_xte_m",
+        "settled_rms_xte_m",
     }
     assert 0.3 <= metrics["max_overshoot_m"] <= 0.8 and metrics["wheel_reversals"] == 0
     with open(log, newline="") as f:
@@ -100,7 +109,7 @@ def test_json_log_and_recompute(tmp_path, capsys):
     assert t[1] - t[0] == pytest.approx(0.01)  # one row per 100 Hz step
     # The log alone recomputes to the same metrics, in-process and through the CLI.
     sc = load_scenario(SCENARIOS / "seed-route-full.toml")
-    assert score(Trajectory.read_csv(log), sc.waypoints, sc.duration_limit_s).metrics == metrics
+    assert score_scenario(Trajectory.read_csv(log), sc).metrics == metrics
     assert main([*args, "--json", "--score-log", str(log)]) == 0
     assert json.loads(capsys.readouterr().out) == metrics
 
@@ -149,8 +158,9 @@ def test_gps_outage_longer_than_the_bridge_stops_the_run(tmp_path):
     sc = load_scenario(p)
     r = simulate(sc)
     assert r.stop_reason is not None and r.stop_reason.value == 0x03
-    m = score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
-    assert not m["reached"]
+    m = score_scenario(r.trajectory, sc, safety_stop=True).metrics
+    assert not m["reached"] and m["safety_stop"]
+    assert score_scenario(r.trajectory, sc).metrics == m  # the log shows the stop too
 
 
 def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_path):
@@ -167,4 +177,5 @@ def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_pa
 
 def _metrics_of(path):
     sc = load_scenario(path)
-    return score(simulate(sc).trajectory, sc.waypoints, sc.duration_limit_s).metrics
+    r = simulate(sc)
+    return score_scenario(r.trajectory, sc, safety_stop=r.stop_reason is not None).metrics

@@ -36,7 +36,11 @@ def register(sub: Any) -> None:
         action="append",
         help="scenario TOML (repeatable; default: every scenarios/*.toml, else the built-in ones)",
     )
-    c.add_argument("--plot", metavar="DIR", help="write one PNG per scenario there")
+    c.add_argument(
+        "--plot",
+        metavar="DIR",
+        help="write one PNG per scenario there (a row per law: its path and cross-track error)",
+    )
     c.set_defaults(func=run_controllers)
 
 
@@ -58,6 +62,11 @@ def _scenarios(files: list[str] | None) -> list[Scenario]:
 
 
 def run_controllers(args: argparse.Namespace) -> int:
+    from altar.cli.sim_cmd import plot_dir_problem
+
+    if args.plot and (problem := plot_dir_problem("--plot", args.plot)):
+        print(f"altar bench: {problem}", file=sys.stderr)
+        return 2
     try:
         scenarios = _scenarios(args.scenario)
     except ScenarioError as e:
@@ -68,6 +77,11 @@ def run_controllers(args: argparse.Namespace) -> int:
     rows = compare(scenarios)
     print(format_table(rows))
     if args.plot:
-        for path in write_plots(rows, args.plot):
+        try:
+            paths = write_plots(rows, args.plot)
+        except OSError as e:
+            print(f"altar bench: --plot {args.plot}: {e.strerror or e}", file=sys.stderr)
+            return 2
+        for path in paths:
             print(f"wrote {path}")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from altar.cli import sim_cmd
@@ -20,6 +21,9 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.plot and (problem := sim_cmd.plot_dir_problem("--plot", args.plot)):
+        print(f"altar demo: {problem}", file=sys.stderr)
+        return 2
     code = 0
     for name in DEMO_SCENARIOS:
         ns = argparse.Namespace(

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.guidance.registry import available_controllers, make_controller
-from altar.sim.metrics import score
+from altar.sim.metrics import score_scenario
 from altar.sim.scenario import Scenario, ScenarioError, builtin_scenario, load_scenario
 from altar.sim.trajectory import Trajectory
 
@@ -51,7 +51,11 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    p.add_argument("--plot", metavar="DIR", help="write path.png, xte.png and finish.png there")
+    p.add_argument(
+        "--plot",
+        metavar="DIR",
+        help="write path.png, xte.png and finish.png into this directory (created if missing)",
+    )
     p.add_argument(
         "--score-log",
         metavar="FILE.csv",
@@ -65,7 +69,22 @@ def _fail(message: str) -> int:
     return 2
 
 
+def plot_dir_problem(option: str, value: str) -> str | None:
+    """Why DIR cannot take the figures (one line), or None: checked before any work is done."""
+    p = Path(value)
+    if p.exists() and not p.is_dir():
+        return f"{option} {value}: exists and is not a directory (give a directory for the figures)"
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                return f"{option} {value}: {parent} is not a directory"
+            break
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.plot and (problem := plot_dir_problem("--plot", args.plot)):
+        return _fail(problem)
     try:
         scenario = (
             load_scenario(args.scenario) if args.scenario else builtin_scenario(DEFAULT_SCENARIO)
@@ -86,14 +105,17 @@ def run(args: argparse.Namespace) -> int:
             trajectory = Trajectory.read_csv(args.score_log)
         except (OSError, ValueError) as e:
             return _fail(str(e))
-        metrics = score(trajectory, scenario.waypoints, scenario.duration_limit_s).metrics
+        # The log's mode column tells whether a failsafe stopped the run (metrics.log_safety_stop).
+        metrics = score_scenario(trajectory, scenario).metrics
         _report(args, scenario, controller, metrics)
         return 0
 
     from altar.sim.run import simulate  # imported late: `altar --help` stays fast
 
     result = simulate(scenario, controller, args.speed_scale, estimator=args.estimator)
-    scoring = score(result.trajectory, scenario.waypoints, scenario.duration_limit_s)
+    scoring = score_scenario(
+        result.trajectory, scenario, safety_stop=result.stop_reason is not None
+    )
     if args.log:
         try:
             result.trajectory.write_csv(args.log)
@@ -102,7 +124,10 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from altar.sim.plots import write_plots
 
-        write_plots(result, scoring, args.plot)
+        try:
+            write_plots(result, scoring, args.plot)
+        except OSError as e:
+            return _fail(f"--plot {args.plot}: {e.strerror or e}")
     _report(args, scenario, controller, scoring.metrics, result.stop_reason)
     return 0
 
@@ -118,22 +143,41 @@ def _report(
     m: dict[str, Any],
     stop_reason: object = None,
 ) -> None:
+    cut = (
+        f"the duration limit ({scenario.duration_limit_s:g} s, duration_limit_s) ended the run "
+        "before the route was finished"
+    )
     if args.json:
         print(json.dumps(m))
+        if m["duration_limited"]:
+            print(f"altar sim: {cut}", file=sys.stderr)
         return
     scale = args.speed_scale if args.speed_scale is not None else scenario.speed_scale
     print(f"{scenario.name}: controller {controller}, speed scale {scale:g}")
     if stop_reason is not None:
         print(f"  safety stop: {stop_reason!r}")
+    elif m["safety_stop"]:
+        print("  safety stop (the log leaves auto mid-route)")
     if m["reached"]:
         print(f"  route reached in {m['route_time_s']:.2f} s")
     else:
         print("  route NOT reached")
-    ok = lambda good: "ok" if good else "FAIL"  # noqa: E731
+    if m["duration_limited"]:
+        print(f"  {cut}")
+
+    def ok(good: bool) -> str:
+        return "ok" if good else "FAIL"
+
     xte = m["max_xte_m"]
     print(
         f"  r.1 max cross-track {_mm(xte)} (±55 mm: {ok(xte is not None and xte <= 0.055)}),"
         f" RMS {_mm(m['rms_xte_m'])}, overshoot {_mm(m['max_overshoot_m'])}"
+    )
+    acq = m["acquire_m"]
+    print(
+        f"  join {'n/a (a segment never acquired)' if acq is None else f'{acq:.2f} m'} along"
+        f" track at worst; settled (from 2 m past acquisition) max {_mm(m['settled_max_xte_m'])},"
+        f" RMS {_mm(m['settled_rms_xte_m'])}"
     )
     stop = m["stop_error_m"]
     print(f"  r.2 stop error {_mm(stop)} (≤ 55 mm: {ok(stop is not None and stop <= 0.055)})")
@@ -142,11 +186,12 @@ def _report(
         f" reversing {m['reverse_s']:.2f} s"
     )
     for s in m["segments"]:
-        state = "acquired" if s["acquired"] else "not acquired"
+        state = f"acquired after {s['acquire_m']:.2f} m" if s["acquired"] else "NOT acquired"
         print(
             f"    segment {s['segment']}: {state}, max {_mm(s['max_xte_m'])},"
-            f" RMS {_mm(s['rms_xte_m'])}, overshoot {_mm(s['max_overshoot_m'])}"
+            f" RMS {_mm(s['rms_xte_m'])}, overshoot {_mm(s['max_overshoot_m'])},"
+            f" settled max {_mm(s['settled_max_xte_m'])}"
         )
 
 
-__all__ = ["DEFAULT_SCENARIO", "Path", "register", "run"]
+__all__ = ["DEFAULT_SCENARIO", "plot_dir_problem", "register", "run"]

@@ -11,11 +11,14 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from altar.sim.metrics import Scoring, score
+from altar.sim.metrics import Scoring, score_scenario
 from altar.sim.run import SimResult, simulate
 from altar.sim.scenario import Scenario, SensorSettings, VehicleSettings
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: (row label, controller name, estimator name).
 ROWS: tuple[tuple[str, str, str], ...] = (
@@ -32,6 +35,8 @@ HEADER = (
     "controller",
     "max xte mm",
     "RMS mm",
+    "settled max mm",
+    "join m",
     "overshoot mm",
     "stop mm",
     "reversals",
@@ -59,7 +64,8 @@ def clean(scenario: Scenario) -> Scenario:
 
 def run_row(scenario: Scenario, controller: str, estimator: str) -> tuple[SimResult, Scoring]:
     result = simulate(scenario, controller, estimator=estimator)
-    return result, score(result.trajectory, scenario.waypoints, scenario.duration_limit_s)
+    safety = result.stop_reason is not None
+    return result, score_scenario(result.trajectory, scenario, safety_stop=safety)
 
 
 def compare(scenarios: list[Scenario], rows: tuple[tuple[str, str, str], ...] = ROWS) -> list[Row]:
@@ -90,6 +96,8 @@ def table_rows(rows: list[Row]) -> list[list[object]]:
                 r.label,
                 _mm(m["max_xte_m"]),
                 _mm(m["rms_xte_m"]),
+                _mm(m["settled_max_xte_m"]),
+                "-" if m["acquire_m"] is None else f"{m['acquire_m']:.2f}",
                 _mm(m["max_overshoot_m"]),
                 _mm(m["stop_error_m"]),
                 m["wheel_reversals"],
@@ -121,44 +129,50 @@ def format_table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def write_plots(rows: list[Row], out_dir: str | Path) -> list[Path]:
-    """One PNG per scenario: the paths side by side with the route, and the cross-track errors."""
-    import matplotlib
+def controllers_figure(group: list[Row]) -> Figure:
+    """One scenario: a row of panels per law — its true path on the route, and its cross-track
+    error in mm scaled to its own scored samples (plots.xte_view), so a 20 mm law stays readable
+    beside a 1 m one."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from altar.sim.plots import draw_waypoints, draw_xte
+
+    fig = Figure(figsize=(13, 2.6 * len(group) + 0.6))
+    axes = fig.subplots(len(group), 2, squeeze=False, width_ratios=(1, 2.2))
+    wps = list(group[0].result.scenario.waypoints)
+    for (ax_path, ax_xte), r in zip(axes, group, strict=True):
+        tr = r.result.trajectory
+        draw_waypoints(ax_path, wps)
+        ax_path.plot(tr.x, tr.y, "b-", lw=1)
+        ax_path.set_aspect("equal", adjustable="datalim")
+        ax_path.set_ylabel(r.label, fontsize=11, fontweight="bold")
+        draw_xte(ax_xte, tr.t, r.scoring.xte, r.scoring.scored)
+        m = r.metrics
+        ax_xte.set_title(
+            f"{r.label}: max {_mm(m['max_xte_m'])} mm, settled max {_mm(m['settled_max_xte_m'])}"
+            f" mm, stop {_mm(m['stop_error_m'])} mm",
+            fontsize=9,
+        )
+        ax_xte.set_ylabel("xte (mm)")
+    axes[0][0].set_title(f"{group[0].scenario}: true paths", fontsize=10)
+    axes[0][1].legend(fontsize=7, loc="upper right")
+    axes[-1][0].set_xlabel("east (m)")
+    axes[-1][1].set_xlabel("time (s)")
+    fig.suptitle(
+        f"{group[0].scenario}: cross-track error per law (±55 mm dotted: r.1; grey: not scored)"
+    )
+    fig.tight_layout()
+    return fig
+
+
+def write_plots(rows: list[Row], out_dir: str | Path) -> list[Path]:
+    """One PNG per scenario (`controllers_figure`)."""
+    from altar.sim.plots import save
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name in dict.fromkeys(r.scenario for r in rows):
         group = [r for r in rows if r.scenario == name]
-        fig, (ax_path, ax_xte) = plt.subplots(1, 2, figsize=(14, 6))
-        wps = group[0].result.scenario.waypoints
-        ax_path.plot([p[0] for p in wps], [p[1] for p in wps], "k--", lw=1, label="route")
-        for r in group:
-            tr = r.result.trajectory
-            ax_path.plot(tr.x, tr.y, lw=1, label=r.label)
-            xte = [
-                e * 1000 if s else float("nan")
-                for e, s in zip(r.scoring.xte, r.scoring.scored, strict=True)
-            ]
-            ax_xte.plot(tr.t, xte, lw=0.8, label=r.label)
-        ax_path.set_aspect("equal", adjustable="datalim")
-        ax_path.set_xlabel("east (m)")
-        ax_path.set_ylabel("north (m)")
-        ax_path.set_title(f"{name}: true paths")
-        ax_path.legend(fontsize=8)
-        ax_xte.axhline(55, color="grey", lw=0.5)
-        ax_xte.axhline(-55, color="grey", lw=0.5)
-        ax_xte.set_ylim(-300, 300)
-        ax_xte.set_xlabel("time (s)")
-        ax_xte.set_ylabel("scored cross-track error (mm)")
-        ax_xte.set_title("cross-track error after acquisition (±55 mm: r.1)")
-        ax_xte.legend(fontsize=8)
-        fig.tight_layout()
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(save(controllers_figure(group), out / f"{name}.png", dpi=90))
     return written
