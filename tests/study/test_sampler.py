@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from altar.sim.scenario import parse_scenario
-from altar.study.distribution import Distribution, without
+from altar.study.distribution import Distribution, parse_distribution, without
 from altar.study.runner import load_distribution, plan
 from altar.study.sampler import draw
 from altar.study.tomlfile import dumps
@@ -155,3 +155,24 @@ def test_plan_checks_every_draw_against_the_scenario_contract():
         assert d.scenario.robot.wheel_factor == 1.3
         assert d.scenario.source.endswith(f"draw {d.run}")
         assert parse_scenario(tomllib.loads(d.text), "x").waypoints == d.scenario.waypoints
+
+
+def test_draws_do_not_depend_on_key_order_or_on_other_keys():
+    base = {
+        "route": {"segments": {"integers": [1, 3]}, "length_m": 8.0, "turn_deg": 45.0},
+        "scenario": {"origin": {"lat": 48.1, "lon": 11.5}, "speed_scale": {"uniform": [0.5, 1]}},
+        "sensors": {"gps_noise_m": {"uniform": [0.0, 0.01]}, "mag_bias_deg": {"uniform": [-3, 3]}},
+    }
+    shuffled = {
+        "sensors": {"mag_bias_deg": {"uniform": [-3, 3]}, "gps_noise_m": {"uniform": [0.0, 0.01]}},
+        "scenario": {"speed_scale": {"uniform": [0.5, 1]}, "origin": {"lat": 48.1, "lon": 11.5}},
+        "route": {"turn_deg": 45.0, "length_m": 8.0, "segments": {"integers": [1, 3]}},
+    }
+    more = {**base, "sensors": {**base["sensors"], "gps_latency_s": {"uniform": [0.0, 0.1]}}}
+    a, b, c = (parse_distribution(d, "x", "x.toml") for d in (base, shuffled, more))
+    for i in range(20):
+        da, db, dc = draw(a, 3, i), draw(b, 3, i), draw(c, 3, i)
+        assert db["sensors"] == da["sensors"] and db["waypoints"] == da["waypoints"]
+        assert db["speed_scale"] == da["speed_scale"]
+        assert {k: v for k, v in dc["sensors"].items() if k != "gps_latency_s"} == da["sensors"]
+        assert tomllib.loads(dumps(da))["origin"] == {"lat": 48.1, "lon": 11.5}
