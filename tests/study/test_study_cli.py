@@ -65,7 +65,7 @@ def outputs(short, tmp_path_factory) -> dict[str, Path]:
         n_workers=1,
         threads_per_worker=2,
         processes=False,
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # None still serves one, on a fixed port
     ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         argv = _study(short, "--dask", cluster.scheduler_address, "--out", str(root / "dask"))
