@@ -170,6 +170,11 @@ def test_bad_options_are_one_line_exit_2(short, argv, needle, capsys):
             "vehicle.yaw_slip: must be in [0, 1)",
         ),
         ("[route]\nsegments = 1\nlength_m = 5.0\nturn_deg = 10\n[robots]\n", "robots: unknown"),
+        (
+            "[route]\nsegments = 1\nlength_m = 5.0\nturn_deg = 10\n[mud]\nprobability = 1.5\n"
+            "half_size_m = 1.0\nyaw_slip = 0.5\n",
+            "draw 0: mud.probability: must be in [0, 1], drew 1.5",
+        ),
         ("[route\n", "not valid TOML"),
     ],
 )

@@ -64,7 +64,7 @@ class _Draw:
         self.run = run
 
     def fail(self, key: str, problem: str) -> DistributionError:
-        return DistributionError(self.dist.source, key, f"draw {self.run}: {problem}")
+        return DistributionError(f"{self.dist.source} draw {self.run}", key, problem)
 
     def rng(self, key: str) -> np.random.Generator:
         return stream(self.seed, self.run, key)
@@ -129,6 +129,10 @@ class _Draw:
         laid = rng.random() < p
         half = self.number(sample(m.half_size_m, rng), "mud.half_size_m")
         slip = self.number(sample(m.yaw_slip, rng), "mud.yaw_slip")
+        if not 0.0 <= p <= 1.0:
+            raise self.fail("mud.probability", f"must be in [0, 1], drew {p!r}")
+        if half <= 0.0:
+            raise self.fail("mud.half_size_m", f"must be > 0, drew {half!r}")
         if not laid:
             return None
         (x0, y0), (x1, y1) = waypoints[0], waypoints[1]
