@@ -29,7 +29,7 @@ lint: venv
 # The shell is type-checked strictly too; only pyserial, pyproj's and playwright's missing stubs
 # are tolerated there.
 SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
-        src/altar/sim src/altar/drivers src/altar/dashboard \
+        src/altar/sim src/altar/drivers src/altar/dashboard src/altar/mission \
         src/altar/study src/altar/cli/study_cmd.py
 
 typecheck: venv
