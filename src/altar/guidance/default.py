@@ -40,6 +40,8 @@ class PrecisionParams:
     replan_offset_m: float = 0.25
     replan_heading_rad: float = 0.6
     replan_interval_s: float = 0.5
+    #: A join should end this far before the segment hands over (m).
+    join_margin_m: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
     lookahead_min_m: float = 0.7
     lookahead_time_s: float = 0.4
@@ -178,6 +180,9 @@ class PrecisionGuidance:
             ) * math.sin(seg.direction_rad)
         else:
             limit = seg.length_m
+        if not seg.is_last:
+            # Join before the next segment takes over (5.4's distance), with room to settle.
+            limit = min(limit, seg.length_m - seg.change_distance_m) - self.params.join_margin_m
         self._join = plan_join(
             est.x_m,
             est.y_m,

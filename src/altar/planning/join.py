@@ -51,6 +51,8 @@ class JoinParams:
 
     #: Highest speed planned for a join (m/s), before the speed scale.
     max_speed_mps: float = 1.3
+    #: Join speeds tried, as fractions of max_speed_mps × the speed scale.
+    speed_fractions: tuple[float, ...] = (1.0,)
     #: Fraction of the curvature the limits allow, kept as tracking headroom.
     curvature_fraction: float = 0.8
     #: No join is planned within these of the line (m, rad): the tracker's linear range.
@@ -59,6 +61,8 @@ class JoinParams:
     #: Once the path comes this close to the line heading along it, it must stay this close
     #: (m): inside the r.1 band with a margin for tracking.
     band_m: float = 0.03
+    #: Straight distance planned before turning when starting from standstill (m).
+    start_lead_m: float = 0.0
     #: Deceleration planned on the lead-in (m/s²).
     decel_mps2: float = 2.0
     #: Sampling step (m).
@@ -98,7 +102,7 @@ def _rot(dx: float, dy: float, h: float) -> tuple[float, float]:
 
 def _excursion(ws: list[float], hs: list[float], band_m: float) -> float:
     """How far the path leaves the band after it first enters it heading along the line: what
-    the metrics would count as overshoot once the segment is acquired (m, 0 = none)."""
+    the metrics count as overshoot once the segment is acquired (m, 0 = none)."""
     worst = 0.0
     inside = False
     for w, h in zip(ws, hs, strict=True):
@@ -120,8 +124,8 @@ def _search(
 ) -> tuple[tuple[int, int, float], _Candidate] | None:
     """The best joining path (rank key, candidate) in the line frame (start at along 0,
     lateral w0, heading phi0
-    relative to the line, then lead_m straight), ranked: never leaves the band once it has
-    entered it heading along the line (no overshoot), joins before max_end_m, then shortest.
+    relative to the line, then lead_m straight), ranked: joins before max_end_m, never leaves
+    the band once it has entered it heading along the line (no overshoot), then shortest.
     None when no candidate joins at all."""
     n_lead = max(1, math.ceil(lead_m / 0.05))
     lead_w = [w0 + lead_m * math.sin(phi0) * i / n_lead for i in range(n_lead + 1)]
@@ -154,11 +158,19 @@ def _search(
                 end = u_l + t1[0][-1] + d * math.cos(phi_i) + t2[0][-1]
                 cand = _Candidate(lead_m + t1[3] + d + t2[3], end, turn1, d, -phi_i)
                 late = 0 if end <= max_end_m else 1
-                key = (1 if bad > 0.0 else 0, late, bad if bad > 0.0 else cand.length_m)
+                key = (late, 1 if bad > 0.0 else 0, bad if bad > 0.0 else cand.length_m)
                 ranked.append((key, cand))
     if not ranked:
         return None
     return min(ranked, key=lambda rc: rc[0])
+
+
+def _lead_m(v_mps: float, v_j: float, p: JoinParams) -> float:
+    """Straight lead-in: to slow down to the join speed, or, starting slower, the distance in
+    which the base cannot turn yet (the inner pair keeps its least speed; the wheels lag)."""
+    if v_mps > v_j:
+        return (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2)
+    return p.start_lead_m * (1.0 - v_mps / v_j)
 
 
 def needs_join(lateral_m: float, heading_error_rad: float, p: JoinParams) -> bool:
@@ -195,25 +207,35 @@ def plan_join(
         return None
     v_design = min(p.max_speed_mps, limits.max_speed_mps) * speed_scale
     v_design = max(v_design, 2.0 * limits.min_wheel_speed_mps)
-    # At the join speed after a straight lead-in that slows down to it, or (already moving
-    # faster) turning at once at the speed the vehicle has, if it can turn at all there.
+    # At the join speed after a straight lead-in that slows down to it; slower where a tight
+    # turn must begin at once (the clothoid shortens with v²); or, already moving faster,
+    # turning at once at the speed the vehicle has, if it can turn at all there. Among those
+    # that stay on their side, the quickest wins.
+    speeds = [
+        v_design * f for f in p.speed_fractions if v_design * f >= 2.0 * limits.min_wheel_speed_mps
+    ]
+    if v_mps > v_design:
+        speeds.append(v_mps)
     best: tuple[tuple[int, int, float], _Candidate, float, float, float] | None = None
-    for v_j in (v_design, v_mps):
-        if v_j < v_design - 1e-9 or (v_j is v_mps and v_mps <= v_design):
-            continue
+    for v_j in speeds or [v_design]:
         k_lim = curvature_limit(v_j, yaw_scale, speed_scale, limits)
         if not k_lim > 0.25:
             continue
         kappa = k_lim * p.curvature_fraction
         clothoid = max(0.05, v_j * v_j * kappa / (yaw_scale * limits.max_yaw_accel_radps2))
-        lead = max(0.0, (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2))
+        lead = _lead_m(v_mps, v_j, p)
         found = _search(w0, phi0, lead, kappa, clothoid, max_end_m, p.band_m)
-        if found is not None and (best is None or found[0] < best[0]):
-            best = (found[0], found[1], v_j, kappa, clothoid)
+        if found is None:
+            continue
+        key = found[0]
+        if key[1] == 0:
+            key = (key[0], key[1], found[1].length_m / v_j)
+        if best is None or key < best[0]:
+            best = (key, found[1], v_j, kappa, clothoid)
     if best is None:
         return None
     _, cand, v_j, kappa, clothoid = best
-    lead = max(0.0, (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2))
+    lead = _lead_m(v_mps, v_j, p)
     return _sample(
         (x_m, y_m),
         heading_rad,
