@@ -12,8 +12,9 @@ from altar.sim.compare import Row, controllers_figure
 from altar.sim.metrics import score_scenario
 from altar.sim.plots import XTE_VIEW_MIN_M, path_figure, waypoint_labels, write_plots, xte_figure
 from altar.sim.plots import xte_view as view_of
-from altar.sim.run import simulate
+from altar.sim.run import SimResult, simulate
 from altar.sim.scenario import parse_scenario
+from altar.sim.trajectory import Trajectory
 
 
 def test_xte_view_keeps_the_band_and_every_scored_sample_and_clips_the_join():
@@ -37,16 +38,35 @@ def test_coincident_waypoints_share_one_label():
     assert labels[0][0] == (0.0, 0.0)
 
 
-def _run(text, controller="stanley"):
+def _run(text, controller="helmsman"):
     sc = parse_scenario(tomllib.loads(text))
     r = simulate(sc, controller)
     return r, score_scenario(r.trajectory, sc)
 
 
+def _join(lateral_m, wobble_m):
+    """A hand-made run onto [(0, 0), (12, 0)] from `lateral_m` off: straight at the line at 45°,
+    then along it with a sinusoidal error of amplitude `wobble_m`, then the final standstill."""
+    sc = parse_scenario({"waypoints": [[0, 0], [12, 0]], "name": "join"})
+    tr = Trajectory()
+    n_in = int(lateral_m / 0.05)
+    for k in range(n_in):
+        x = 0.05 * k
+        tr.append(0.01 * k, x, lateral_m - x, -math.pi / 4, 1.0, 0.0, 1.0, 1.0, 0, 1)
+    for k in range(0, 400):
+        x = lateral_m + 0.02 * k
+        y = wobble_m * math.sin(k / 20)
+        tr.append(0.01 * (n_in + k), x, y, 0.0, 1.0, 0.0, 1.0, 1.0, 0, 1)
+    for _ in range(60):
+        tr.append(tr.t[-1] + 0.01, tr.x[-1], tr.y[-1], 0.0, 0.0, 0.0, 0.0, 0.0, -1, 1)
+    r = SimResult(sc, "hand-made", tr)
+    return r, score_scenario(tr, sc)
+
+
 @pytest.fixture(scope="module")
 def join3():
     # 3 m off the line: the join is off scale on a ±80 mm axis.
-    return _run("waypoints = [[0, 0], [12, 0]]\nstart = { x = 0.0, y = 3.0, heading_deg = 0.0 }\n")
+    return _join(3.0, 0.02)
 
 
 def test_xte_png_is_zoomed_on_the_band_with_the_join_marked(join3, tmp_path):
@@ -72,13 +92,10 @@ def test_path_figure_merges_the_labels_where_the_route_closes(tmp_path):
 
 def test_bench_plot_has_one_row_of_panels_per_law_each_on_its_own_scale(join3):
     good_r, good_s = join3
-    bad_r, bad_s = _run(
-        "waypoints = [[0, 0], [12, 0]]\nstart = { x = 0.0, y = 3.0, heading_deg = 0.0 }\n",
-        "helmsman",
-    )
+    bad_r, bad_s = _join(3.0, 0.4)  # a law 0.4 m off after acquisition
     rows = [
-        Row("join", "stanley", good_s.metrics, 1.0, good_r, good_s),
-        Row("join", "helmsman", bad_s.metrics, 1.0, bad_r, bad_s),
+        Row("join", "good", good_s.metrics, 1.0, good_r, good_s),
+        Row("join", "bad", bad_s.metrics, 1.0, bad_r, bad_s),
     ]
     fig = controllers_figure(rows)
     assert len(fig.axes) == 4  # path + cross-track, per law
@@ -90,4 +107,6 @@ def test_bench_plot_has_one_row_of_panels_per_law_each_on_its_own_scale(join3):
             default=0.0,
         )
         assert ax.get_ylim()[1] == pytest.approx(max(80.0, 1100 * worst))
-    assert math.isfinite(xte_axes[1].get_ylim()[1])
+    # Each law on its own scale: ±80 mm for the good one, ±0.44 m for the bad one.
+    assert xte_axes[0].get_ylim()[1] == pytest.approx(80.0)
+    assert xte_axes[1].get_ylim()[1] == pytest.approx(440.0, rel=1e-3)
