@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
+
+import pytest
 
 from altar.estimation.fusion import FusionEstimate, FusionEstimator, FusionParams
 from altar.estimation.measurements import (
@@ -28,6 +31,7 @@ def _drive(
     latency_s: float = 0.0,
     outage: tuple[float, float] | None = None,
     seed: int = 1,
+    clock_step: tuple[float, float] | None = None,
 ) -> tuple[FusionEstimator, list[tuple[float, FusionEstimate, tuple[float, float, float]]]]:
     """A synthetic vehicle fed to the estimator at 20 Hz, as the onboard chain would."""
     rng = random.Random(seed)
@@ -38,33 +42,36 @@ def _drive(
     queue: list[tuple[float, PositionMeasurement]] = []
     log = []
     for k in range(int(duration_s / dt) + 1):
-        t = k * dt
+        t_true = k * dt
+        # The robot's clock (every stamp) jumps by clock_step[1] at clock_step[0].
+        t = t_true + (clock_step[1] if clock_step and t_true >= clock_step[0] else 0.0)
         c, s = math.cos(th), math.sin(th)
         ax, ay = ANTENNA
         vx = speed * c - w_true * (s * ax + c * ay)
         vy = speed * s + w_true * (c * ax - s * ay)
         fix = PositionMeasurement(
-            t,
+            t_true,
             x + c * ax - s * ay + rng.gauss(0, 0.01),
             y + s * ax + c * ay + rng.gauss(0, 0.01),
             math.hypot(vx, vy),
             math.atan2(vy, vx),
         )
-        queue.append((t + latency_s, fix))
-        arrived = [f for ta, f in queue if ta <= t + 1e-9]
-        queue = [(ta, f) for ta, f in queue if ta > t + 1e-9]
-        if outage is None or not outage[0] <= t <= outage[1]:
+        queue.append((t_true + latency_s, fix))
+        arrived = [f for ta, f in queue if ta <= t_true + 1e-9]
+        queue = [(ta, f) for ta, f in queue if ta > t_true + 1e-9]
+        if outage is None or not outage[0] <= t_true <= outage[1]:
             for f in arrived:
-                est.on_position(f, t)
+                # Placed on the robot's clock as the chain's ClockTracker does (the step known).
+                est.on_position(replace(f, t_s=f.t_s + (t - t_true)), t)
         dev = 0.0
         if spikes:
-            tau = (t - 1.5) % 3.0
-            if t >= 1.5 and tau <= 0.2:
+            tau = (t_true - 1.5) % 3.0
+            if t_true >= 1.5 and tau <= 0.2:
                 dev = math.radians(12.0) * math.sin(math.pi * tau / 0.2)
         est.on_heading(HeadingMeasurement(t, th + bias_rad + dev + rng.gauss(0, 0.01)), t)
         vl, vr = speed - omega_odo * HALF_TRACK, speed + omega_odo * HALF_TRACK
         est.on_odometry(OdometryMeasurement(t, vl, vr), t)
-        log.append((t, est.estimate(t), (x, y, th)))
+        log.append((t_true, est.estimate(t), (x, y, th)))
         # True motion over the next cycle (exact arc).
         if abs(w_true) > 1e-9:
             r = speed / w_true
@@ -137,6 +144,32 @@ def test_outage_bridged_with_honest_age() -> None:
     # Dead reckoning with the learnt slip keeps the centre within a few centimetres.
     err = max(math.hypot(e.x_m - x, e.y_m - y) for t, e, (x, y, _) in log if 8.0 <= t <= 9.6)
     assert err < 0.06
+
+
+@pytest.mark.parametrize("step_s", [0.8, -0.5])
+def test_clock_step_rebased_not_dead_reckoned(step_s: float) -> None:
+    est, log = _drive(omega_odo=0.3, yaw_scale=0.8, clock_step=(10.0, step_s))
+    assert est.clock_steps == 1
+    pos, head = _errors(log, 5.0)
+    assert pos < 0.02
+    assert head < math.radians(0.7)
+    # No age jumps by the step: a failsafe would not trip.
+    assert max(e.position_age_s for t, e, _ in log if t > 1.0) < 0.2
+    assert max(e.heading_age_s for t, e, _ in log if t > 1.0) < 0.2
+
+
+def test_learnt_quantities_are_estimate_fields() -> None:
+    _, log = _drive(omega_odo=0.8, yaw_scale=0.72, duration_s=15.0)
+    e = log[-1][1]
+    # Fields of Estimate, whatever the estimator; the lever arm stays the true one (configured
+    # right; a steady circle alone cannot tell it from a heading error, so it is not yet
+    # "learnt": tests/estimation/test_fusion_learning.py drives real turns); the speed scale
+    # stays 1 (odometry is right).
+    assert not e.lever_arm_learnt and max(e.antenna_sigma_m) < 0.02
+    assert math.hypot(e.antenna_m[0] - ANTENNA[0], e.antenna_m[1] - ANTENNA[1]) < 0.005
+    assert abs(e.speed_scale - 1.0) < 0.01
+    assert e.yaw_rate_scale_sigma < 0.02
+    assert math.isfinite(e.gps_latency_s) and e.config_suspect == 0
 
 
 def test_no_estimate_before_fix_and_heading() -> None:

@@ -2,15 +2,21 @@
 
 `altar sim` and the robot's Controller node both run this class; only how measurements reach it
 differs. It owns no clock: every call is given the robot's time.
+
+A fix's time is the GPS's (the sentence's UTC); the chain places it on the robot's clock with its
+ClockTracker (the lower envelope of arrival minus GPS time, less the latency the estimator
+learnt) before the estimator sees it. Fixes arriving while the clock is seen to step are dropped.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from altar.control.failsafe import FailsafeParams, StopReason, check_estimate
+from altar.control.health import ChainHealth, Suspect
 from altar.control.limits import LimiterParams, limit_command
+from altar.estimation.clock import ClockTracker
 from altar.estimation.estimator import Estimator
 from altar.estimation.measurements import (
     MODE_RTK_FIXED,
@@ -62,13 +68,16 @@ class ChainOutput:
     stop_reason: StopReason | None = None
     #: System errors raised this cycle, in order (a stop's cause, then 0x08).
     alerts: tuple[StopReason, ...] = ()
+    #: The chain's self-assessment (status 0x15 Diagnostics), every cycle.
+    health: ChainHealth = field(default_factory=ChainHealth)
 
 
 class OnboardChain:
     """Runs the controller in auto and the failsafe policy; never resumes by itself after a stop.
 
     Manual speeds (modes 2 and 3) pass through the same limiters. The chain raises system errors
-    as `ChainOutput.alerts`, in order (a stop's cause, then 0x08).
+    as `ChainOutput.alerts`, in order (a stop's cause, then 0x08). A configuration suspect
+    (0x0A) is raised once, when the estimator first names one; it is an alert, never a stop.
     """
 
     def __init__(
@@ -96,13 +105,24 @@ class OnboardChain:
         self._stuck_since_s: float | None = None
         self._inside_fence = True
         self._acquired_segment = -1
+        self.clock = ClockTracker()
+        self._fix_latency_s = math.nan  # latency of the last fix placed (fixed part + jitter)
+        self._suspect_raised = False
         #: What tripped the last safety stop, for logs and the operator.
         self.stop_detail = ""
 
-    # Measurements go straight to the estimator.
+    # Measurements go to the estimator; a fix once placed on the robot's clock.
     def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
+        """m.t_s is the fix's GPS time; t_arrival_s the robot's clock at its arrival."""
         self._ground_speed = (m.speed_mps, t_arrival_s)
-        self.estimator.on_position(m, t_arrival_s)
+        if not self.clock.observe(m.t_s, t_arrival_s):
+            return  # the robot's clock is stepping: this fix's time is unknown
+        latency = self.estimator.estimate(t_arrival_s).gps_latency_s
+        if not math.isfinite(latency):
+            latency = 0.0
+        t_robot = self.clock.to_robot(m.t_s, t_arrival_s, latency)
+        self._fix_latency_s = t_arrival_s - t_robot
+        self.estimator.on_position(replace(m, t_s=t_robot), t_arrival_s)
 
     def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None:
         self.estimator.on_heading(m, t_arrival_s)
@@ -156,12 +176,36 @@ class OnboardChain:
         out = self._step(t_s)
         if out.stop_reason is not None:
             self._last_v = 0.0
-            return out
-        reason, detail = self._field_check(t_s, out)
-        if reason is not None:
-            return self._stop(t_s, out.estimate, reason, list(out.alerts), detail)
-        self._last_v = out.v_mps
+        else:
+            reason, detail = self._field_check(t_s, out)
+            if reason is not None:
+                out = self._stop(t_s, out.estimate, reason, list(out.alerts), detail)
+            else:
+                self._last_v = out.v_mps
+        if out.health.suspect is not Suspect.NONE and not self._suspect_raised:
+            self._suspect_raised = True
+            out = replace(out, alerts=(*out.alerts, StopReason.CONFIG_SUSPECT))
         return out
+
+    def health(self, est: Estimate) -> ChainHealth:
+        """Diagnostics from an estimate and the clock tracker."""
+        latency = est.gps_latency_s
+        offset = self.clock.offset_s(latency if math.isfinite(latency) else 0.0)
+        try:
+            suspect = Suspect(est.config_suspect)
+        except ValueError:
+            suspect = Suspect.NONE
+        return ChainHealth(
+            gps_latency_s=self._fix_latency_s,
+            clock_offset_s=offset,
+            antenna_x_m=est.antenna_m[0],
+            antenna_y_m=est.antenna_m[1],
+            yaw_rate_scale=est.yaw_rate_scale,
+            speed_scale=est.speed_scale,
+            clock_settled=self.clock.settled,
+            lever_arm_learnt=est.lever_arm_learnt,
+            suspect=suspect,
+        )
 
     def _field_check(self, t_s: float, out: ChainOutput) -> tuple[StopReason | None, str]:
         """Stuck, geofence and cross-track abort: judged on the estimate, in every mode."""
@@ -299,4 +343,5 @@ class OnboardChain:
             finished,
             stop_reason,
             tuple(alerts or ()),
+            self.health(est),
         )

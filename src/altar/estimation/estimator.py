@@ -19,7 +19,9 @@ class Estimator(Protocol):
 
     def reset(self) -> None: ...
 
-    def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None: ...
+    def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
+        """m.t_s is the fix's time on the robot's clock, placed by the chain's ClockTracker with
+        the gps_latency_s this estimator's estimate reports at that moment."""
 
     def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None: ...
 

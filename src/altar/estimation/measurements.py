@@ -74,8 +74,13 @@ class Estimate:
     #: learnt (else: the configured one);
     antenna_m: tuple[float, float] = (0.0, 0.0)
     lever_arm_learnt: bool = False
-    #: the latency of the last accepted fix as estimated (s; NaN = unknown).
+    #: the latency of the last accepted fix as estimated (s; NaN = unknown). The fusion filter
+    #: reports the GPS's fixed latency (the part of offset + latency the arrivals cannot show);
+    #: the chain places fixes with it and adds each fix's own jitter for Diagnostics.
     gps_latency_s: float = math.nan
+    #: The configured setting the estimator's evidence says is wrong: 0 none, 1 antenna
+    #: position, 2 wheel factor, 3 clock/latency, 4 compass calibration (Diagnostics `suspect`).
+    config_suspect: int = 0
 
     @property
     def compass_or_heading_age_s(self) -> float:

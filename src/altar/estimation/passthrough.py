@@ -1,7 +1,8 @@
 """The worksheets' estimator: the latest measurements passed straight through.
 
 Position is the antenna's (6.4 never compensated the lever arm), heading the compass's, speeds
-from the base's odometry. Ages are counted from the arrival of each measurement.
+from the base's odometry. Ages are counted from the arrival of each measurement. It learns
+nothing: the learnt fields keep their defaults and the configured antenna.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from altar.estimation.measurements import (
     OdometryMeasurement,
     PositionMeasurement,
 )
+from altar.vehicle.params import ROBUROC4
 
 
 class PassthroughEstimator:
@@ -22,8 +24,13 @@ class PassthroughEstimator:
 
     name = "passthrough"
 
-    def __init__(self, half_track_m: float = 0.34) -> None:
+    def __init__(
+        self,
+        half_track_m: float = ROBUROC4.half_track_m,
+        antenna_m: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
         self._half_track_m = half_track_m
+        self._antenna_m = antenna_m
         self.reset()
 
     def reset(self) -> None:
@@ -59,4 +66,5 @@ class PassthroughEstimator:
             t_s - self._heading_arrival,
             p.position_mode if p else MODE_NO_FIX,
             p.satellites if p else 0,
+            antenna_m=self._antenna_m,
         )

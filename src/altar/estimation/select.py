@@ -30,7 +30,7 @@ def make_estimator(
     if name == "fusion":
         return FusionEstimator(FusionParams(antenna_m=antenna_m, half_track_m=params.half_track_m))
     if name == "passthrough":
-        return PassthroughEstimator(params.half_track_m)
+        return PassthroughEstimator(params.half_track_m, antenna_m)
     raise ValueError(f"unknown estimator {name!r} (known: {', '.join(ESTIMATORS)})")
 
 
