@@ -6,11 +6,15 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import re
 import signal
 import sys
 import time
 
+import pytest
+
 from altar.client import MccClient
+from altar.estimation.clock import wrap_day
 from altar.protocol import PoseStatus, SensorId
 from altar.sim.compass_emulator import CompassEmulator
 from altar.sim.gps_emulator import GpsEmulator
@@ -51,6 +55,7 @@ def test_hardware_launcher_reads_real_drivers_and_serves_the_mcc(tmp_path):
             f'[gps]\nport = "{tmp_path / "gps"}"\n'
             f'[compass]\nport = "{tmp_path / "compass"}"\n'
             f'[base]\nhost = "{host}"\nport = {port}\n'
+            f"[vehicle]\nantenna_m = [0.0, 0.0]\n"
             f'[server]\nlisten = "127.0.0.1:0"\n'
         )
         proc = await asyncio.create_subprocess_exec(
@@ -82,6 +87,17 @@ def test_hardware_launcher_reads_real_drivers_and_serves_the_mcc(tmp_path):
 
             p = await asyncio.wait_for(pose(), 10)
             assert abs(p.lat_deg - 57.0147) < 1e-5 and p.position_mode == 3
+            # The emulator's UTC is 10:00 at this process's t0: the system clock's offset from
+            # that GPS time is known here, and the launcher must log it once the chain settles.
+            expected = wrap_day(time.time() - (time.monotonic() - t0) - 10 * 3600.0)
+            logged = None
+            deadline = time.monotonic() + 20
+            while logged is None and time.monotonic() < deadline:
+                err = await asyncio.wait_for(proc.stderr.readline(), 20)
+                assert err, "the launcher exited"
+                m = re.search(rb"system clock is ([+-][0-9.]+) s off GPS time", err)
+                logged = float(m.group(1)) if m else None
+            assert logged == pytest.approx(expected, abs=0.15)
             await c.close()
             os.killpg(proc.pid, signal.SIGTERM)
             assert await asyncio.wait_for(proc.wait(), 15) == 0

@@ -14,8 +14,15 @@ import pytest
 
 from altar.client import MccClient
 from altar.estimation.calibration import parse_calibration
+from altar.estimation.clock import wrap_day
 from altar.geo import LocalFrame
-from altar.protocol import GuidanceFlag, GuidanceStatus, SensorId
+from altar.protocol import (
+    DiagnosticsFlag,
+    DiagnosticsStatus,
+    GuidanceFlag,
+    GuidanceStatus,
+    SensorId,
+)
 from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions
 from altar.sim.metrics import score
 from altar.sim.scenario import load_scenario, parse_scenario
@@ -70,6 +77,85 @@ def test_route_through_ptys_and_udp_logs_the_true_trajectory(tmp_path):
     assert m["wheel_reversals"] == 0 and m["reverse_s"] == 0.0
     assert m["stop_error_m"] is not None and m["stop_error_m"] <= 0.055
     assert tr.t[1] - tr.t[0] == pytest.approx(0.01)
+
+
+def test_a_robot_clock_an_hour_off_gps_time_drives_the_route_to_the_end():
+    # The robot's clock is 3600.3 s ahead of GPS time (no NTP in the field), fixes arrive 50 ms
+    # late plus up to 20 ms of jitter, and the antenna is configured 2 cm off: the MB100 emulator
+    # writes true UTC, the chain learns the offset from the arrivals and drives to the end.
+    sc = parse_scenario(
+        {
+            "origin": {"lat": 57.0147, "lon": 9.986},
+            "waypoints": [[0, 0], [8, 0]],
+            "sensors": {
+                "gps_clock_offset_s": 3600.3,
+                "gps_latency_s": 0.05,
+                "gps_latency_jitter_s": 0.02,
+                "gps_antenna_m": [-0.5, 0.3],
+            },
+            "robot": {"gps_antenna_m": [-0.5, 0.32]},
+        }
+    )
+
+    async def main():
+        robot = SimulatedRobot(
+            SimulatedRobotOptions(sc, time_scale=SCALE, listen_port=0, calibrated=True)
+        )
+        arrivals: list[float] = []
+        robot.runtime.topics.gps_position.subscribe(
+            lambda g: arrivals.append(wrap_day(g.t_rx_s - g.t_gps_s))
+        )
+        await robot.start()
+        try:
+            assert robot.config.antenna_m == (-0.5, 0.32)  # configured, not the truth
+            c = await MccClient.connect("127.0.0.1", robot.port)
+            errors: list[int] = []
+
+            async def collect():
+                async for code in c.system_errors():
+                    errors.append(code)
+
+            collector = asyncio.create_task(collect())
+            await c.subscribe(SensorId.GUIDANCE, hz=10)
+            frame = LocalFrame.at(*sc.origin)
+            for x, y in sc.waypoints:
+                await c.add_waypoint(*frame.to_latlon(x, y))
+            await c.set_mode(1)
+            await _guidance(c, lambda g: g.flags & GuidanceFlag.ROUTE_ACTIVE, 5)
+            done = await _guidance(
+                c, lambda g: not g.flags & GuidanceFlag.ROUTE_ACTIVE, 60 / SCALE + 5
+            )
+            await c.subscribe(SensorId.DIAGNOSTICS, hz=10)
+            diag = await _first(c, DiagnosticsStatus, 5)
+            await c.close()
+            collector.cancel()
+        finally:
+            await robot.stop()
+        return done, diag, errors, arrivals, robot.gps_emulator.device.utc_at_t0_s
+
+    done, diag, errors, arrivals, epoch = asyncio.run(main())
+    # The receiver's epoch puts GPS time 3600.3 s behind the robot's clock (22:59:59.7 at t = 0,
+    # so the UTC of day wraps at midnight a second later).
+    assert epoch == pytest.approx(86400.0 - 3600.3)
+    assert min(arrivals) == pytest.approx(3600.3 + 0.05, abs=0.06)
+    assert max(arrivals) - min(arrivals) < 0.2
+    # Reached the end in auto, no heading-lost stop, no safety stop.
+    assert done.mode == 1 and not done.flags & GuidanceFlag.SAFETY_STOP
+    assert 0x05 not in errors and 0x08 not in errors
+    assert diag.flags & DiagnosticsFlag.CLOCK_SETTLED
+    assert diag.clock_offset_s == pytest.approx(3600.3, abs=0.1)
+    # The latency the robot sees: the world's 50 ms plus up to a control tick of delivery delay.
+    assert 0.04 <= diag.gps_latency_s <= 0.15
+
+
+async def _first(c, cls, timeout):
+    async def first():
+        async for item in c.statuses():
+            if isinstance(item.status, cls):
+                return item.status
+        return None
+
+    return await asyncio.wait_for(first(), timeout)
 
 
 def test_calibration_mode_over_the_byte_path_finds_the_mounting_offset(tmp_path):

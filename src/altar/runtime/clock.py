@@ -9,6 +9,8 @@ from __future__ import annotations
 import time
 from typing import Protocol
 
+from altar.estimation.clock import DAY_S
+
 
 class Clock(Protocol):
     """Robot time in seconds (monotonic)."""
@@ -62,3 +64,14 @@ class ScaledClock:
         self._wall = wall
         self._t += dt
         return dt
+
+
+def gps_epoch_for(robot_minus_gps_s: float) -> float:
+    """The simulated receiver's UTC time of day at world time 0 that puts the robot's clock
+    `robot_minus_gps_s` off GPS time (wrapped per day).
+
+    A simulated robot's clock (ScaledClock) reads the world's true time; a real robot's clock is
+    offset from GPS time, so the simulation moves the receiver's epoch instead: with this epoch
+    robot clock − GPS time of day ≡ robot_minus_gps_s (mod one day).
+    """
+    return (-robot_minus_gps_s) % DAY_S

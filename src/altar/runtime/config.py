@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.control.failsafe import FailsafeParams
+from altar.estimation.select import ESTIMATORS
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import RuntimeConfig
@@ -47,6 +48,7 @@ _SCHEMA: dict[str, set[str]] = {
     "mission": {"origin", "max_waypoint_distance_m", "geofence"},
     "controller": {
         "name",
+        "estimator",
         "speed_scale",
         "require_rtk_fixed",
         "rtk_loss",
@@ -129,9 +131,27 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             _get(b, "wheel_factor", (int, float), ROBUROC4.wheel_factor, source + ": base")
         )
         vehicle = VehicleParams(wheel_factor=wheel_factor)
-        antenna = _get(t["vehicle"], "antenna_m", list, [0.0, 0.0], source + ": vehicle")
-        if len(antenna) != 2 or not all(math.isfinite(float(a)) for a in antenna):
+        # No default: a robot told nothing would take the antenna for the centre, and every fix
+        # would be off by the lever arm (tens of centimetres in turns) without a word.
+        if "antenna_m" not in t["vehicle"]:
+            raise fail(
+                "vehicle.antenna_m",
+                "is required: the GPS antenna from the centre of the vehicle, "
+                "[x forward, y left] metres (tape-measured)",
+            )
+        antenna = _get(t["vehicle"], "antenna_m", list, None, source + ": vehicle")
+        if (
+            len(antenna) != 2
+            or not all(isinstance(a, int | float) and not isinstance(a, bool) for a in antenna)
+            or not all(math.isfinite(float(a)) for a in antenna)
+        ):
             raise fail("vehicle.antenna_m", f"must be [x forward, y left] metres, got {antenna!r}")
+        estimator = _get(c, "estimator", str, None, where)
+        if estimator is not None and estimator not in ESTIMATORS:
+            raise fail(
+                "controller.estimator",
+                f"{estimator!r} is not one of {', '.join(ESTIMATORS)}",
+            )
         cal = _get(t["calibration"], "file", str, "calibration.toml", source + ": calibration")
         listen = str(_get(t["server"], "listen", str, "127.0.0.1:7310", source + ": server"))
         host, _, port = listen.rpartition(":")
@@ -148,6 +168,7 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             planner=planner,
             control=control,
             controller=str(_get(c, "name", str, "default", where)),
+            estimator=estimator,
             speed_scale=speed_scale,
             failsafe=failsafe,
             vehicle=vehicle,

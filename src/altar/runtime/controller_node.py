@@ -171,8 +171,9 @@ class ControllerNode:
         if frame is not None:
             x, y = frame.to_local(msg.lat_deg, msg.lon_deg)
             self.chain.on_position(
+                # t_s is the fix's GPS time; the chain maps it to robot time from the arrival.
                 PositionMeasurement(
-                    msg.t_fix_s, x, y, msg.speed_mps, course, msg.position_mode, msg.satellites
+                    msg.t_gps_s, x, y, msg.speed_mps, course, msg.position_mode, msg.satellites
                 ),
                 msg.t_rx_s,
             )
@@ -340,6 +341,7 @@ class ControllerNode:
         if out.stop_reason is not None:
             self.topics.control_mode.publish(ControlMode(MODE_MANUAL), t)
         self.last_output = out
+        self.health = out.health
         self._publish_samples(out, t)
         return out
 

@@ -36,8 +36,6 @@ from altar.runtime.topics import (
 log = logging.getLogger(__name__)
 
 SECONDS_PER_DAY = 86400.0
-#: A fix older than this (by its UTC time) is taken as received on arrival: clocks disagree.
-MAX_BELIEVED_LATENCY_S = 1.0
 NO_FIX = 255
 
 
@@ -52,19 +50,19 @@ class BaseDriver(Protocol):
 
 
 class GpsNode:
-    """MB100 `$PASHR,POS` → GPSPosition, with the fix time placed on the robot clock.
+    """MB100 `$PASHR,POS` → GPSPosition: the arrival on the robot clock and the fix's GPS time.
 
-    `utc_day_s()` is the UTC time of day now (s): the system clock on the robot, the simulated
-    epoch in simulation. A fix's robot time = reception − (UTC now − UTC of the fix).
+    The system clock is never consulted: on a robot without NTP it can be seconds or hours off
+    GPS time. The sentence's UTC time of day goes out as it is, and the chain (its clock tracker)
+    learns how robot time and GPS time relate from the arrivals. A fix without a UTC time cannot
+    be placed in time and is dropped (counted in `without_time`).
     """
 
-    def __init__(
-        self, topics: Topics, driver: SentenceSource, utc_day_s: Callable[[], float]
-    ) -> None:
+    def __init__(self, topics: Topics, driver: SentenceSource) -> None:
         self.topics = topics
-        self._utc_day_s = utc_day_s
         self.fixes = 0
         self.without_position = 0
+        self.without_time = 0
         driver.add_listener(self._on_sentence)
 
     def _on_sentence(self, r: Received) -> None:
@@ -74,17 +72,17 @@ class GpsNode:
         if s.lat_deg is None or s.lon_deg is None:
             self.without_position += 1
             return
-        latency = 0.0
-        if s.utc_s is not None:
-            latency = (self._utc_day_s() - s.utc_s) % SECONDS_PER_DAY
-            if latency > MAX_BELIEVED_LATENCY_S:
-                latency = 0.0
+        if s.utc_s is None:
+            if not self.without_time:
+                log.warning("GPS: a fix without UTC time was dropped (cannot be placed in time)")
+            self.without_time += 1
+            return
         mode = s.mode if s.mode in (0, 1, 2, 3) else NO_FIX
         self.fixes += 1
         self.topics.gps_position.publish(
             GpsPosition(
                 r.t_rx_s,
-                r.t_rx_s - latency,
+                s.utc_s % SECONDS_PER_DAY,
                 s.lat_deg,
                 s.lon_deg,
                 s.speed_mps or 0.0,

@@ -18,15 +18,20 @@ from altar.estimation.calibration import CalibrationError
 from altar.runtime.clock import WallClock
 from altar.runtime.config import ConfigError, RobotConfig, load_robot_config
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
+from altar.runtime.health_log import HealthLog
 from altar.runtime.runtime import Runtime, default_estimator
 from altar.tls import TlsError
 
 log = logging.getLogger(__name__)
+#: The chain's health lines: shown at the default (warning) level too, as the operator needs them.
+health_log = logging.getLogger("altar.robot.health")
 
 FIRST_SAMPLES_TIMEOUT_S = 30.0
 
 
 def run_hardware(args: argparse.Namespace) -> int:
+    if health_log.level == logging.NOTSET:
+        health_log.setLevel(logging.INFO)
     try:
         config = load_robot_config(args.config)
     except ConfigError as e:
@@ -47,8 +52,19 @@ def run_hardware(args: argparse.Namespace) -> int:
         return 2
 
 
-def _utc_day_s() -> float:
-    return time.time() % 86400.0
+#: Robot seconds between looks at the chain's health (what changed goes to the log).
+HEALTH_LOG_PERIOD_S = 1.0
+
+
+async def _log_health(runtime: Runtime, clock: WallClock) -> None:
+    """Once the clock offset settles, then on change: system clock vs GPS time, latency,
+    lever arm, learnt scales; a suspect configuration (0x0A) at once, as a warning."""
+    report = HealthLog()
+    while True:
+        system_minus_robot = time.time() - clock.now()
+        for line in report.update(runtime.controller.health, system_minus_robot):
+            health_log.log(logging.WARNING if line.warning else logging.INFO, "%s", line.text)
+        await asyncio.sleep(HEALTH_LOG_PERIOD_S)
 
 
 async def _run(config: RobotConfig) -> int:
@@ -83,7 +99,8 @@ async def _run(config: RobotConfig) -> int:
         ),
         clock=clock.now,
     )
-    GpsNode(topics, gps, _utc_day_s)
+    # The sentence's UTC goes to the chain as GPS time: the system clock is never trusted.
+    GpsNode(topics, gps)
     MagnetometerNode(topics, compass, lambda: runtime.controller.calibration)
     RobuRoc4Node(topics, base)
     loop = asyncio.get_running_loop()
@@ -92,6 +109,7 @@ async def _run(config: RobotConfig) -> int:
         with contextlib.suppress(NotImplementedError):
             loop.add_signal_handler(sig, stop.set)
     task = asyncio.create_task(runtime.run(), name="runtime")
+    health = asyncio.create_task(_log_health(runtime, clock), name="health-log")
     try:
         await gps.start()
         await compass.start()
@@ -126,8 +144,11 @@ async def _run(config: RobotConfig) -> int:
         # Stop the vehicle first, then the drivers.
         runtime.controller.abort()
         runtime.request_stop()
+        health.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await task
+        with contextlib.suppress(asyncio.CancelledError):
+            await health
         if runtime.server is not None:
             await runtime.server.close()
         await base.stop()

@@ -12,8 +12,9 @@ import contextlib
 from dataclasses import replace
 
 from altar.estimation.calibration import CompassCalibration
+from altar.estimation.clock import DAY_S
 from altar.geo import compass_deg_to_heading_rad
-from altar.runtime.clock import ScaledClock
+from altar.runtime.clock import ScaledClock, gps_epoch_for
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, default_estimator
 from altar.runtime.topics import GpsPosition, Heading, Roc4Battery, Roc4Velocity
@@ -40,10 +41,13 @@ class WorldBridge:
         topics = self.runtime.topics
         for fix in w.pop_gps():
             lat, lon = fix.latlon
+            # The robot's clock reads the world's true time here; its offset from GPS time (and
+            # its steps) goes into the fix's time of day, as the byte-level GPS emulator does.
+            epoch = gps_epoch_for(w.robot_time(fix.t_arrival_s) - fix.t_arrival_s)
             topics.gps_position.publish(
                 GpsPosition(
                     fix.t_arrival_s,
-                    fix.t_fix_s,
+                    (epoch + fix.t_fix_s) % DAY_S,
                     lat,
                     lon,
                     fix.speed_mps,
@@ -92,8 +96,11 @@ class InProcessRobot:
             if base.planner.origin is None
             else base.planner,
             controller=controller or scenario.controller,
+            estimator=base.estimator or scenario.robot.estimator,
             speed_scale=scenario.speed_scale,
-            antenna_m=scenario.sensors.gps_antenna_m,
+            # The robot is configured from [robot]; the world keeps the truth.
+            vehicle=replace(base.vehicle, wheel_factor=scenario.configured_wheel_factor),
+            antenna_m=scenario.configured_antenna_m,
             listen_port=listen_port,
         )
         calibration = (

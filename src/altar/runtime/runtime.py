@@ -46,11 +46,13 @@ def passthrough_estimator(controller: str, config: RuntimeConfig) -> Estimator:
 
 
 def default_estimator(controller: str, config: RuntimeConfig) -> Estimator:
-    """The estimator `altar sim` gives the same controller (estimation/select.py), built from
-    the configured antenna position: the same chain on the robot as in the simulator."""
+    """The configured estimator (`estimator = "fusion" | "passthrough"`), else the one `altar sim`
+    gives the same controller (estimation/select.py), built from the configured vehicle and
+    antenna position: the same chain on the robot as in the simulator."""
     from altar.estimation.select import estimator_for_controller, make_estimator
 
-    return make_estimator(estimator_for_controller(controller), config.vehicle, config.antenna_m)
+    name = config.estimator or estimator_for_controller(controller)
+    return make_estimator(name, config.vehicle, config.antenna_m)
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +61,8 @@ class RuntimeConfig:
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     controller: str = "default"
+    #: "fusion" or "passthrough"; None = the controller's own (estimation/select.py).
+    estimator: str | None = None
     speed_scale: float = 1.0
     #: The robot guards the cross-track error too (`altar sim` does not: it measures laws).
     failsafe: FailsafeParams = field(default_factory=lambda: FailsafeParams(max_xte_abort_m=1.0))
@@ -80,6 +84,10 @@ class RuntimeConfig:
     link_loss: str = "hold"
 
     def __post_init__(self) -> None:
+        from altar.estimation.select import ESTIMATORS
+
+        if self.estimator is not None and self.estimator not in ESTIMATORS:
+            raise ValueError(f"estimator {self.estimator!r} is not one of {', '.join(ESTIMATORS)}")
         if self.link_loss not in ("hold", "continue"):
             raise ValueError(f"link_loss {self.link_loss!r} is not 'hold' or 'continue'")
         if not self.link_timeout_s > 0:
@@ -140,6 +148,7 @@ class Runtime:
             clock.now,
             wall,
             config.control,
+            config.vehicle,
         )
         self.robot = OnboardRobot(self.topics, self.planner, self.controller)
         self.server: MccServer | None = None

@@ -3,6 +3,12 @@
 One world model (`altar.sim.world.World`) sits behind three emulators — the MB100 and the OS5000
 on pseudo-terminals, the robuBOX on loopback UDP — and the runtime reads them through the same
 drivers a real robot uses. The runtime's clock drives the world: each control tick advances it.
+
+Truth and configuration are apart (simulation contract, version 2): the world and the emulators
+use the scenario's truth (antenna, wheel factor, latency, jitter), while the robot is configured
+from its `[robot]` table (`Scenario.configured_antenna_m`, `configured_wheel_factor`,
+`robot.estimator`). The GPS emulator writes true UTC; the robot's clock is offset from GPS time by
+`sensors.gps_clock_offset_s` (and steps by `gps_clock_steps`) through the receiver's epoch.
 """
 
 from __future__ import annotations
@@ -20,18 +26,19 @@ from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
 from altar.drivers.robubox import RobuboxConfig, RobuboxDriver
 from altar.estimation.calibration import CompassCalibration
-from altar.runtime.clock import ScaledClock
+from altar.runtime.clock import ScaledClock, gps_epoch_for
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, default_estimator
 from altar.sim.compass_emulator import CompassEmulator
-from altar.sim.gps_emulator import GpsEmulator, Mb100Params
+from altar.sim.gps_emulator import GpsEmulator
 from altar.sim.robubox_base import BaseConfig
 from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
 from altar.sim.scenario import DEFAULT_ORIGIN, Scenario, parse_scenario
 from altar.sim.trajectory import COLUMNS
 from altar.sim.world import World
+from altar.vehicle.params import ROBUROC4
 
 log = logging.getLogger(__name__)
 
@@ -106,12 +113,15 @@ class SimulatedRobot:
             rtk_loss=options.rtk_loss,
             max_xte_abort_m=options.max_xte_abort_m,
         )
+        # The robot's configuration (its robot.toml): the scenario's [robot] table, not the truth.
         self.config = RuntimeConfig(
             planner=PlannerConfig(origin=sc.origin),
             controller=options.controller or sc.controller,
+            estimator=sc.robot.estimator,
             speed_scale=sc.speed_scale,
             failsafe=failsafe,
-            antenna_m=sc.sensors.gps_antenna_m,
+            vehicle=replace(ROBUROC4, wheel_factor=sc.configured_wheel_factor),
+            antenna_m=sc.configured_antenna_m,
             calibration_path=cal_path,
             listen_host=options.listen_host,
             listen_port=options.listen_port,
@@ -131,7 +141,7 @@ class SimulatedRobot:
             estimator_factory=estimator_factory,
             calibration=calibration,
         )
-        self.gps_emulator = GpsEmulator(self.world, tmp / "gps")
+        self.gps_emulator = GpsEmulator(self.world, tmp / "gps", utc_at_t0_s=self._gps_epoch)
         self.compass_emulator = CompassEmulator(self.world, tmp / "compass")
         self.base_emulator = RobuboxEmulator(
             EmulatorConfig(port=0, base=BaseConfig(wheel_factor=sc.vehicle.wheel_factor)),
@@ -143,9 +153,8 @@ class SimulatedRobot:
         self.gps_driver = Mb100Driver(Mb100Config(path=str(tmp / "gps")), now)
         self.compass_driver = Os5000Driver(Os5000Config(path=str(tmp / "compass")), now)
         self.base_driver: RobuboxDriver | None = None
-        utc_t0 = Mb100Params().utc_at_t0_s
         topics = self.runtime.topics
-        self.gps_node = GpsNode(topics, self.gps_driver, lambda: utc_t0 + self.clock.now())
+        self.gps_node = GpsNode(topics, self.gps_driver)
         self.magnetometer_node = MagnetometerNode(
             topics, self.compass_driver, lambda: self.runtime.controller.calibration
         )
@@ -154,6 +163,12 @@ class SimulatedRobot:
         self._log: Any = None  # a csv writer while logging
         self._task: asyncio.Task[None] | None = None
         self.runtime.before_control = self._advance_world
+
+    def _gps_epoch(self) -> float:
+        """The receiver's UTC epoch now: the robot's clock (the world's true time here) minus
+        GPS time is the scenario's offset plus the clock steps taken so far."""
+        t = self.world.t
+        return gps_epoch_for(self.world.robot_time(t) - t)
 
     @property
     def port(self) -> int:
@@ -199,7 +214,13 @@ class SimulatedRobot:
         await self.base_emulator.start()
         host, port = self.base_emulator.address
         self.base_driver = RobuboxDriver(
-            RobuboxConfig(host=host, port=port, local_host="127.0.0.1"), clock=self.clock.now
+            RobuboxConfig(
+                host=host,
+                port=port,
+                local_host="127.0.0.1",
+                wheel_factor=self.config.vehicle.wheel_factor,  # configured; the base has truth
+            ),
+            clock=self.clock.now,
         )
         self.base_node = RobuRoc4Node(self.runtime.topics, self.base_driver)
         # The clock and the world must run while drivers configure and the base handshakes.

@@ -10,10 +10,14 @@ from altar.runtime.bus import Topic
 
 @dataclass(frozen=True, slots=True)
 class GpsPosition:
-    """GPSPosition: the antenna's fix (lat/lon degrees), speed, course, precision."""
+    """GPSPosition: the antenna's fix (lat/lon degrees), speed, course, precision.
+
+    Two clocks, never mixed here: the arrival on the ROBOT clock, and the fix's GPS time as the
+    receiver stamped it. The chain's clock tracker relates them (docs/precision.md).
+    """
 
     t_rx_s: float  # robot time of reception
-    t_fix_s: float  # robot time of the fix (from the sentence's UTC time)
+    t_gps_s: float  # the fix's GPS time: UTC seconds of day from the sentence, [0, 86400)
     lat_deg: float
     lon_deg: float
     speed_mps: float

@@ -10,7 +10,7 @@ the shared `altar.sim.world.World` in `altar robot`, a small fake in tests.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -80,7 +80,8 @@ class Mb100Params:
     pop_hz: int = 20
     max_rate_hz: int = 20  # firmware option: 20 with [W], 10 with [T], 5 without
     firmware: str = "Hp23"
-    utc_at_t0_s: float = 10 * 3600.0  # UTC time of day at world t = 0
+    #: UTC time of day at world t = 0 (the power-on epoch; GpsEmulator may move it, see there).
+    utc_at_t0_s: float = 10 * 3600.0
     correction_age_s: float = 0.4
     dops: tuple[float, float, float, float] = (1.7, 0.9, 1.4, 0.9)  # PDOP HDOP VDOP TDOP
     geoid_separation_m: float = 40.0  # for GGA's MSL altitude
@@ -115,15 +116,23 @@ def _signed_padded(value: float) -> str:
     return f"{value:08.3f}" if value < 0 else f"{value:07.3f}"
 
 
-def format_pos(fix: FixLike, p: Mb100Params, vertical_speed_mps: float = 0.0) -> bytes:
-    """One `$PASHR,POS` line, byte for byte in the style of the real capture."""
+def format_pos(
+    fix: FixLike,
+    p: Mb100Params,
+    vertical_speed_mps: float = 0.0,
+    utc_at_t0_s: float | None = None,
+) -> bytes:
+    """One `$PASHR,POS` line, byte for byte in the style of the real capture.
+
+    Its UTC is the fix's true time (GPS time) plus the epoch: `utc_at_t0_s`, else the params'."""
+    epoch = p.utc_at_t0_s if utc_at_t0_s is None else utc_at_t0_s
     lat, lon = fix.lat_deg, fix.lon_deg
     age = f"{p.correction_age_s:.1f}" if fix.position_mode in (1, 2, 3) else ""
     course = fix.course_deg % 360.0
     course = 0.0 if round(course, 1) >= 360.0 else course
     body = (
         f"PASHR,POS,{fix.position_mode},{fix.satellites:02d},"
-        f"{_hhmmss(p.utc_at_t0_s + fix.t_fix_s)},"
+        f"{_hhmmss(epoch + fix.t_fix_s)},"
         f"{_ddmm(lat, 2)},{'N' if lat >= 0 else 'S'},{_ddmm(lon, 3)},{'E' if lon >= 0 else 'W'},"
         f"{_signed_padded(fix.alt_m)},{age},{course:05.1f},"
         f"{fix.speed_mps / KNOT_MPS:07.3f},{_signed_padded(vertical_speed_mps / 0.1)},"
@@ -132,12 +141,13 @@ def format_pos(fix: FixLike, p: Mb100Params, vertical_speed_mps: float = 0.0) ->
     return frame(body)
 
 
-def format_gga(fix: FixLike, p: Mb100Params) -> bytes:
+def format_gga(fix: FixLike, p: Mb100Params, utc_at_t0_s: float | None = None) -> bytes:
     """One `$GPGGA` line (6-decimal minutes, as in the manual's example)."""
+    epoch = p.utc_at_t0_s if utc_at_t0_s is None else utc_at_t0_s
     lat, lon = fix.lat_deg, fix.lon_deg
     quality = _GGA_QUALITY.get(fix.position_mode, 0)
     body = (
-        f"GPGGA,{_hhmmss(p.utc_at_t0_s + fix.t_fix_s)},"
+        f"GPGGA,{_hhmmss(epoch + fix.t_fix_s)},"
         f"{_ddmm(lat, 2, 6)},{'N' if lat >= 0 else 'S'},{_ddmm(lon, 3, 6)},"
         f"{'E' if lon >= 0 else 'W'},{quality},{fix.satellites:02d},{p.dops[1]:.1f},"
         f"{fix.alt_m - p.geoid_separation_m:.3f},M,{p.geoid_separation_m:.3f},M,"
@@ -169,6 +179,8 @@ class Mb100Device:
     baud_code: int = 9
     outputs: dict[str, _Output] = field(default_factory=dict)
     flash_writes: int = 0  # set commands that changed the flash (query-first keeps this low)
+    #: UTC time of day at world t = 0 now (starts at the params'; the emulator may move it).
+    utc_at_t0_s: float = math.nan
     resets: int = 0
     _framer: Framer = field(default_factory=Framer)
     _last_fix: FixLike | None = None
@@ -176,6 +188,8 @@ class Mb100Device:
     def __post_init__(self) -> None:
         p = self.params
         self.pop_hz, self.baud_code = p.pop_hz, p.baud_code
+        if math.isnan(self.utc_at_t0_s):
+            self.utc_at_t0_s = p.utc_at_t0_s
         self.outputs = {"POS": _Output(p.pos_interval_s), "GGA": _Output(p.gga_interval_s)}
 
     def receive(self, data: bytes) -> bytes:
@@ -192,9 +206,9 @@ class Mb100Device:
         for fix in fixes:
             self._last_fix = fix
             if self.outputs["POS"].due(fix.t_fix_s):
-                out += format_pos(fix, self.params)
+                out += format_pos(fix, self.params, utc_at_t0_s=self.utc_at_t0_s)
             if self.outputs["GGA"].due(fix.t_fix_s):
-                out += format_gga(fix, self.params)
+                out += format_gga(fix, self.params, self.utc_at_t0_s)
         return out
 
     def _command(self, line: bytes) -> bytes:
@@ -272,7 +286,7 @@ class Mb100Device:
             code = self.baud_code if port == self.params.port else 9
             return frame(f"PASHR,PRT,{port},{code}")
         if name == "POS" and self._last_fix is not None:
-            return format_pos(self._last_fix, self.params)
+            return format_pos(self._last_fix, self.params, utc_at_t0_s=self.utc_at_t0_s)
         return NAK
 
 
@@ -290,7 +304,13 @@ class GpsEmulator(PtyEmulator):
     """An MB100 on a pty: polls `source.pop_gps()` and writes what the board would write.
 
     Unplugged, the fixes are lost; replugged, the board kept its settings (a new pty behind the
-    same symlink)."""
+    same symlink).
+
+    The sentences carry true UTC: the fix's true time plus the epoch. `utc_at_t0_s`, when given,
+    is asked for the epoch before each batch of fixes: the simulated robot's clock runs on the
+    world's true time, so a robot clock offset from GPS time (and its steps) is put into the
+    receiver's epoch instead (`altar.runtime.clock.gps_epoch_for`).
+    """
 
     task_name = "mb100-emulator"
 
@@ -300,14 +320,20 @@ class GpsEmulator(PtyEmulator):
         link_path: str | Path,
         params: Mb100Params | None = None,
         poll_s: float = 0.005,
+        utc_at_t0_s: Callable[[], float] | None = None,
     ) -> None:
         super().__init__(link_path, poll_s)
         self.source = source
         self.device = Mb100Device(params or Mb100Params())
+        self._utc_at_t0_s = utc_at_t0_s
 
     def respond(self, data: bytes) -> bytes:
         return self.device.receive(data)
 
     def produce(self) -> bytes:
         fixes = self.source.pop_gps()
-        return self.device.fixes(fixes) if fixes else b""
+        if not fixes:
+            return b""
+        if self._utc_at_t0_s is not None:
+            self.device.utc_at_t0_s = self._utc_at_t0_s()
+        return self.device.fixes(fixes)
