@@ -2,20 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from altar.control import (
-    HelmsmanGains,
     LimiterParams,
-    angle_controller,
     angular_velocity_limit,
-    distance_controller,
     limit_command,
     linear_velocity_limit,
 )
-from altar.vehicle import ROBUROC4, VehicleState, step, wheel_speeds
+from altar.guidance.p_control import HelmsmanGains, angle_controller, distance_controller
+from altar.vehicle import ROBUROC4, VehicleParams, VehicleState, step, wheel_speeds
 
 P = LimiterParams()
 
@@ -101,3 +101,43 @@ def test_limited_commands_through_the_dynamics_never_reverse(commands, v0):
 def test_limiter_parameters_validate():
     with pytest.raises(ValueError, match="min_wheel_speed_mps"):
         LimiterParams(min_wheel_speed_mps=3.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.builds(
+        VehicleParams,
+        half_track_m=st.floats(0.2, 0.8),
+        max_wheel_speed_mps=st.floats(0.8, 4.0),
+    ),
+    st.floats(0.0, 5.0),
+    st.floats(-10.0, 10.0),
+)
+def test_limiters_hold_the_configured_vehicle(vehicle: VehicleParams, v: float, w: float) -> None:
+    p = LimiterParams.for_vehicle(vehicle)
+    assert p.max_wheel_speed_mps == vehicle.max_wheel_speed_mps
+    lv, lw = limit_command(v, w, p)
+    # The wheel pairs of THIS vehicle (its half track): never backwards, the inner one keeps
+    # 5.3's least speed, the outer one within this vehicle's top speed (the floor aside).
+    vl, vr = wheel_speeds(lv, lw, vehicle.half_track_m)
+    assert vl >= -1e-12 and vr >= -1e-12
+    if lv >= p.min_wheel_speed_mps:
+        assert min(vl, vr) >= p.min_wheel_speed_mps - 1e-9
+    if abs(lw) * vehicle.half_track_m <= vehicle.max_wheel_speed_mps * p.linear_floor_fraction:
+        assert max(vl, vr) <= vehicle.max_wheel_speed_mps + 1e-9
+    # The angular limit is this vehicle's: (v − v_min)/c with its c.
+    expected = (1.0 - p.min_wheel_speed_mps) / vehicle.half_track_m
+    assert angular_velocity_limit(1.0, 99.0, p) == pytest.approx(expected)
+
+
+def test_limiters_follow_track_and_top_speed() -> None:
+    wide = LimiterParams.for_vehicle(dataclasses.replace(ROBUROC4, half_track_m=0.68))
+    slow = LimiterParams.for_vehicle(dataclasses.replace(ROBUROC4, max_wheel_speed_mps=1.295))
+    assert LimiterParams() == LimiterParams.for_vehicle(ROBUROC4)
+    # Twice the half track: half the yaw rate for the same inner-wheel margin.
+    assert angular_velocity_limit(1.0, 9.0, wide) == pytest.approx(
+        angular_velocity_limit(1.0, 9.0, P) / 2
+    )
+    # Half the top speed: the linear limiter caps there (and floors at half of it).
+    assert linear_velocity_limit(3.0, 0.0, slow) == pytest.approx(1.295)
+    assert linear_velocity_limit(3.0, 9.0, slow) == pytest.approx(1.295 / 2)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 import math
+from pathlib import Path
 
 import pytest
 
@@ -108,3 +111,71 @@ def test_parameters_validate_and_convert_units():
     assert ROBUROC4.track_width_m == 0.685 and ROBUROC4.length_m == 1.38
     with pytest.raises(ValueError, match="wheel_factor"):
         VehicleParams(wheel_factor=0.0)
+
+
+# --- one vehicle description: no copies of its figures in the laws, limiters and planner ------
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "altar"
+#: Modules that must take the vehicle's figures from VehicleParams.
+VEHICLE_USERS = sorted(
+    [
+        *(SRC / "guidance").glob("*.py"),
+        *(SRC / "control").glob("*.py"),
+        SRC / "planning" / "corner.py",
+        SRC / "planning" / "segments.py",
+        SRC / "planning" / "join.py",
+    ]
+)
+
+
+def _vehicle_figures() -> set[float]:
+    """The RobuROC4's distinctive numbers and the ones derived from them by hand. The base's
+    round limits (2 m/s, 5 rad/s) and the 1.3 wheel factor are left out: as literals they are
+    also gains and tunings."""
+    v = ROBUROC4
+    skip = {"base_max_linear_mps", "base_max_angular_radps", "wheel_factor"}
+    figures = {round(getattr(v, f.name), 6) for f in dataclasses.fields(v) if f.name not in skip}
+    c = v.half_track_m
+    figures |= {round(x, 6) for x in (2 * c, 3 * c, v.length_m / 2, v.max_linear_input_mps)}
+    return figures
+
+
+def _numbers(path: Path) -> list[tuple[int, float]]:
+    """Numeric literals in the code (comments and docstrings aside) with their lines."""
+    return [
+        (node.lineno, round(float(node.value), 6))
+        for node in ast.walk(ast.parse(path.read_text(), str(path)))
+        if isinstance(node, ast.Constant)
+        and isinstance(node.value, int | float)
+        and not isinstance(node.value, bool)
+    ]
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        pytest.param(
+            p,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="default.py still copies 3.51 (PrecisionParams.max_yaw_rate_radps); "
+                "delete this marker once it comes from VehicleParams",
+            ),
+        )
+        if p.name == "default.py"
+        else p
+        for p in VEHICLE_USERS
+        if p.exists()
+    ],
+    ids=lambda p: f"{p.parent.name}/{p.name}",
+)
+def test_no_copied_vehicle_figures(path: Path) -> None:
+    figures = _vehicle_figures()
+    copies = [(line, x) for line, x in _numbers(path) if x in figures]
+    assert not copies, f"{path.name} copies vehicle figures (line, value): {copies}"
+
+
+def test_the_scan_finds_a_copy(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text("# 0.34 in a comment is fine\nHALF_TRACK = 0.34\nX = 3 * 1.0\n")
+    assert [x for _, x in _numbers(bad) if x in _vehicle_figures()] == [0.34]

@@ -1,4 +1,4 @@
-"""Control: the P controllers of 5.2 and the velocity limiters of 5.3."""
+"""Control: the velocity limiters of 5.3 and the onboard chain (5.2's P controllers: guidance)."""
 
 from altar.control.limits import (
     LimiterParams,
@@ -6,14 +6,10 @@ from altar.control.limits import (
     limit_command,
     linear_velocity_limit,
 )
-from altar.control.p_control import HelmsmanGains, angle_controller, distance_controller
 
 __all__ = [
-    "HelmsmanGains",
     "LimiterParams",
-    "angle_controller",
     "angular_velocity_limit",
-    "distance_controller",
     "limit_command",
     "linear_velocity_limit",
 ]

@@ -11,13 +11,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from altar.vehicle.params import ROBUROC4, VehicleParams
+
 
 @dataclass(frozen=True, slots=True)
 class LimiterParams:
-    """Limiter figures (true units)."""
+    """Limiter figures (true units); wheel speed and half track are the vehicle's."""
 
-    max_wheel_speed_mps: float = 2.59
-    half_track_m: float = 0.34
+    max_wheel_speed_mps: float = ROBUROC4.max_wheel_speed_mps
+    half_track_m: float = ROBUROC4.half_track_m
     #: Least speed the slower wheel pair keeps (5.3) (m/s).
     min_wheel_speed_mps: float = 0.2
     #: The linear limiter never goes below this fraction of max_wheel_speed_mps (figure 5.5).
@@ -35,6 +37,13 @@ class LimiterParams:
             raise ValueError(
                 f"LimiterParams.linear_floor_fraction {self.linear_floor_fraction!r} not in [0, 1]"
             )
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams) -> LimiterParams:
+        """5.3's limiters for this vehicle's wheel speed and half track (5.3's own margins)."""
+        return cls(
+            max_wheel_speed_mps=vehicle.max_wheel_speed_mps, half_track_m=vehicle.half_track_m
+        )
 
 
 def linear_velocity_limit(v_mps: float, omega_radps: float, p: LimiterParams) -> float:

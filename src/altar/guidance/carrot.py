@@ -16,6 +16,16 @@ from altar.planning.route import Segment
 
 Point = tuple[float, float]
 
+#: Nav2's defaults are tuned for 0.5 m/s; distances scale with the top speed (m/s).
+NAV2_SPEED_MPS = 0.5
+#: PP and Stanley steer as if moving at least this fast, so a standing start still turns (m/s).
+MIN_STEER_SPEED_MPS = 0.3
+
+
+def nav2_scaled(nav2_distance_m: float, max_speed_mps: float) -> float:
+    """A Nav2 default distance scaled from its 0.5 m/s to this vehicle's top speed (m)."""
+    return nav2_distance_m * max_speed_mps / NAV2_SPEED_MPS
+
 
 def _circle_exit(a: Point, b: Point, c: Point, r: float) -> float | None:
     """Largest t in [0, 1] with |a + t(b − a) − c| = r, or None."""
@@ -125,6 +135,36 @@ def segment_state(route: RouteView, estimate: Estimate) -> SegmentState | None:
         math.hypot(seg.end[0] - pos[0], seg.end[1] - pos[1]),
         seg.cross_track_m(*pos),
     )
+
+
+def distance_to_route_end(route: RouteView, state: SegmentState) -> float:
+    """Path length left to the last waypoint once it is in view, else +∞ (m).
+
+    A baseline sees the active segment and the next (RouteView), so the end is known from the
+    segment before the last one on: the rest of this segment plus the last one's length.
+    """
+    nxt = route.next_segment
+    if state.segment.is_last:
+        return max(0.0, state.remaining_m)
+    if nxt is not None and nxt.is_last:
+        return max(0.0, state.remaining_m) + nxt.length_m
+    return math.inf
+
+
+def cruise_speed(
+    route: RouteView,
+    state: SegmentState,
+    speed_mps: float,
+    max_speed_mps: float,
+    decel_mps2: float,
+    lead_s: float,
+) -> float:
+    """A plain speed law: cruise at the scaled top speed, and brake at a constant deceleration
+    so the speed reaches zero at the last waypoint: v = √(2·a·d). d is read where the vehicle
+    will be lead_s later (one control cycle: a command holds until the next), else the braking
+    starts a cycle late and the vehicle overruns the waypoint by about v·lead_s."""
+    d = distance_to_route_end(route, state) - speed_mps * lead_s
+    return min(route.speed_scale * max_speed_mps, math.sqrt(2.0 * decel_mps2 * max(0.0, d)))
 
 
 def finished(state: SegmentState, stop_tolerance_m: float) -> Command | None:

@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.control.p_control import HelmsmanGains, angle_controller, distance_controller
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
+from altar.guidance.p_control import HelmsmanGains, angle_controller, distance_controller
+from altar.vehicle.params import VehicleParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,13 +30,18 @@ class HelmsmanParams:
     l_m: float = 4.0
     gains: HelmsmanGains = field(default_factory=HelmsmanGains)
     #: Stopping rule at the last waypoint: stop once the along-track distance left is at most
-    #: this (m). v = K_v·d makes the approach exponential, so the rule ends it; with the 2.73 m/s²
-    #: deceleration the vehicle then stops within a millimetre, far inside r.2's 55 mm.
+    #: this (m). v = K_v·d makes the approach exponential, so the rule ends it; with the
+    #: RobuROC4's deceleration the vehicle then stops within a millimetre, far inside r.2's 55 mm.
     stop_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not (self.k_m > 0 and self.c_h > 0 and self.l_m > 0 and self.stop_tolerance_m > 0):
             raise ValueError("HelmsmanParams: k_m, c_h, l_m and stop_tolerance_m must be > 0")
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams) -> HelmsmanParams:
+        """5.1's aiming figures with 5.2's controllers saturated at this vehicle's maxima."""
+        return cls(gains=HelmsmanGains.for_vehicle(vehicle))
 
 
 def aim_distance(dist_to_end_m: float, p: HelmsmanParams) -> float:

@@ -1,29 +1,47 @@
-"""Controllers by name, so `altar sim --controller NAME` and the robot can swap them."""
+"""Controllers by name, so `altar sim --controller NAME` and the robot can swap them.
+
+A factory takes the configured vehicle (VehicleParams): every law's speed and yaw-rate caps,
+limits and corner planning come from it, never from copied figures.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
 from altar.guidance.base import Controller
-from altar.guidance.default import PrecisionGuidance
-from altar.guidance.helmsman import Helmsman
-from altar.guidance.pure_pursuit import PurePursuit
-from altar.guidance.rpp import RegulatedPurePursuit
-from altar.guidance.stanley import Stanley
+from altar.guidance.default import PrecisionGuidance, PrecisionParams
+from altar.guidance.helmsman import Helmsman, HelmsmanParams
+from altar.guidance.pure_pursuit import PurePursuit, PurePursuitParams
+from altar.guidance.rpp import RegulatedPurePursuit, RppParams
+from altar.guidance.stanley import Stanley, StanleyParams
+from altar.planning.corner import CornerLimits
+from altar.vehicle.params import ROBUROC4, VehicleParams
 
-_FACTORIES: dict[str, Callable[[], Controller]] = {
-    "helmsman": Helmsman,
-    "precision": PrecisionGuidance,
-    "pure_pursuit": PurePursuit,
-    "stanley": Stanley,
-    "rpp": RegulatedPurePursuit,
+ControllerFactory = Callable[[VehicleParams], Controller]
+
+
+def _precision(vehicle: VehicleParams) -> Controller:
+    return PrecisionGuidance(
+        PrecisionParams(
+            limits=CornerLimits.for_vehicle(vehicle),
+            max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
+        )
+    )
+
+
+_FACTORIES: dict[str, ControllerFactory] = {
+    "helmsman": lambda v: Helmsman(HelmsmanParams.for_vehicle(v)),
+    "precision": _precision,
+    "pure_pursuit": lambda v: PurePursuit(PurePursuitParams.for_vehicle(v)),
+    "stanley": lambda v: Stanley(StanleyParams.for_vehicle(v)),
+    "rpp": lambda v: RegulatedPurePursuit(RppParams.for_vehicle(v)),
 }
 #: Aliases: `default` is the project's best law; `default-raw` is the same law, which the
 #: simulator feeds the pass-through (raw) measurements (estimation/select.py).
 _ALIASES: dict[str, str] = {"default": "precision", "default-raw": "precision"}
 
 
-def register(name: str, factory: Callable[[], Controller]) -> None:
+def register(name: str, factory: ControllerFactory) -> None:
     """Add a controller under a name (later registrations replace earlier ones)."""
     _FACTORIES[name] = factory
 
@@ -37,11 +55,12 @@ def resolve(name: str) -> str:
     return _ALIASES.get(name, name)
 
 
-def make_controller(name: str) -> Controller:
-    """A fresh controller by name; unknown names raise ValueError listing the known ones."""
+def make_controller(name: str, params: VehicleParams = ROBUROC4) -> Controller:
+    """A fresh controller by name for the configured vehicle (default: the RobuROC4); unknown
+    names raise ValueError listing the known ones."""
     factory = _FACTORIES.get(resolve(name))
     if factory is None:
         raise ValueError(
             f"unknown controller {name!r} (known: {', '.join(available_controllers())})"
         )
-    return factory()
+    return factory(params)

@@ -15,24 +15,26 @@ from dataclasses import dataclass
 
 from altar.estimation.measurements import Estimate
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
-from altar.guidance.carrot import closer_to_next, finished, pursue, segment_state
+from altar.guidance.carrot import closer_to_next, finished, nav2_scaled, pursue, segment_state
+from altar.vehicle.params import ROBUROC4, VehicleParams
 
 
 @dataclass(frozen=True, slots=True)
 class RppParams:
     """Nav2's parameter names; figures scaled from its 0.5 m/s defaults to this vehicle."""
 
-    desired_linear_vel: float = 2.59
-    #: Nav2: 1.5 s, 0.3–0.9 m (for 0.5 m/s); the sweep of bench/sweep_baselines.py chose these.
-    lookahead_time: float = 1.0
-    min_lookahead_dist: float = 0.6
-    max_lookahead_dist: float = 2.0
+    desired_linear_vel: float = ROBUROC4.max_wheel_speed_mps
+    #: Nav2: 1.5 s, 0.3–0.9 m (for 0.5 m/s); the sweep of bench/sweep_baselines.py chose 0.5 s
+    #: and 1.5 m to Nav2's 0.9 m scaled to the top speed (≈ 4.7 m).
+    lookahead_time: float = 0.5
+    min_lookahead_dist: float = 1.5
+    max_lookahead_dist: float = nav2_scaled(0.9, ROBUROC4.max_wheel_speed_mps)
     regulated_linear_scaling_min_radius: float = 0.9
     regulated_linear_scaling_min_speed: float = 0.25
-    #: Nav2's 0.6 m suits 0.5 m/s; scaled by 2.59/0.5 so the approach can brake from full speed.
-    approach_velocity_scaling_dist: float = 3.1
+    #: Nav2's 0.6 m suits 0.5 m/s; scaled to the top speed so the approach can brake from it.
+    approach_velocity_scaling_dist: float = nav2_scaled(0.6, ROBUROC4.max_wheel_speed_mps)
     min_approach_linear_velocity: float = 0.05
-    max_angular_vel: float = 3.51
+    max_angular_vel: float = ROBUROC4.measured_max_yaw_rate_radps
     #: Goal tolerance (m): r.2's scale, not Nav2's 0.25 m.
     xy_goal_tolerance: float = 0.01
 
@@ -41,6 +43,19 @@ class RppParams:
             raise ValueError("RppParams: need 0 < min_lookahead_dist ≤ max_lookahead_dist")
         if not (self.desired_linear_vel > 0 and self.min_approach_linear_velocity > 0.01):
             raise ValueError("RppParams: desired_linear_vel > 0, min approach speed > 0.01")
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams) -> RppParams:
+        """The chosen tuning on this vehicle: its top speed and yaw rate."""
+        return cls(
+            desired_linear_vel=vehicle.max_wheel_speed_mps,
+            # Never below the chosen minimum, however slow the vehicle.
+            max_lookahead_dist=max(
+                cls().min_lookahead_dist, nav2_scaled(0.9, vehicle.max_wheel_speed_mps)
+            ),
+            approach_velocity_scaling_dist=nav2_scaled(0.6, vehicle.max_wheel_speed_mps),
+            max_angular_vel=vehicle.measured_max_yaw_rate_radps,
+        )
 
 
 def curvature_constraint(raw_linear_vel: float, curvature: float, min_radius: float) -> float:

@@ -5,10 +5,21 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from altar.vehicle.params import ROBUROC4, VehicleParams
+
 Point = tuple[float, float]
 
-#: Effective turning radius of 5.4: three times the minimum radius c = 0.34 m (m).
-EFFECTIVE_RADIUS_M = 3 * 0.34
+#: 5.4 turns on an effective radius of this many minimum radii (the half track c).
+EFFECTIVE_RADIUS_HALF_TRACKS = 3
+
+
+def effective_radius_m(vehicle: VehicleParams) -> float:
+    """Effective turning radius of 5.4: three times the vehicle's minimum radius c (m)."""
+    return EFFECTIVE_RADIUS_HALF_TRACKS * vehicle.half_track_m
+
+
+#: The RobuROC4's (m).
+EFFECTIVE_RADIUS_M = effective_radius_m(ROBUROC4)
 #: Floor of the change-segment distance: r.1's 55 mm, since zero cannot be guaranteed (5.4) (m).
 MIN_CHANGE_DISTANCE_M = 0.055
 
