@@ -8,7 +8,13 @@ from pathlib import Path
 import pytest
 
 from altar.cli import main
-from altar.sim.scenario import ScenarioError, builtin_scenario, load_scenario, parse_scenario
+from altar.sim.scenario import (
+    ScenarioError,
+    builtin_scenario,
+    load_scenario,
+    parse_scenario,
+    scenario_files,
+)
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -131,7 +137,7 @@ def test_cli_bad_scenario_exits_2_with_one_line(tmp_path, capsys):
 
 
 def test_public_scenarios_parse_and_builtins_match():
-    for path in sorted(SCENARIOS.glob("*.toml")):
+    for path in scenario_files(SCENARIOS):
         s = load_scenario(path)
         assert s.waypoints and math.isfinite(s.duration_limit_s)
         assert builtin_scenario(path.stem).waypoints == s.waypoints

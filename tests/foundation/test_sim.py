@@ -9,10 +9,13 @@ from pathlib import Path
 import pytest
 
 from altar.cli import main
+from altar.estimation.estimator import Estimator
+from altar.estimation.passthrough import PassthroughEstimator
 from altar.sim.metrics import score_scenario
 from altar.sim.run import simulate
 from altar.sim.scenario import load_scenario
 from altar.sim.trajectory import COLUMNS, Trajectory
+from altar.vehicle.params import VehicleParams
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -164,8 +167,9 @@ def test_gps_outage_longer_than_the_bridge_stops_the_run(tmp_path):
 
 
 def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_path):
-    # The robot is configured for 1.3; wheels that really are 1.0 move it 1/1.3 as fast.
-    base = 'waypoints = [[0, 0], [30, 0]]\ncontroller = "helmsman"\n'
+    # The robot is configured for 1.3 ([robot]); wheels that really are 1.0 move it 1/1.3 as
+    # fast. The truth changes the motion, never the chain's configuration.
+    base = 'waypoints = [[0, 0], [30, 0]]\ncontroller = "helmsman"\n[robot]\nwheel_factor = 1.3\n'
     p1, p2 = tmp_path / "a.toml", tmp_path / "b.toml"
     p1.write_text(base)
     p2.write_text(base + "[vehicle]\nwheel_factor = 1.0\n")
@@ -173,6 +177,28 @@ def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_pa
     mb = _metrics_of(p2)
     assert mb["route_time_s"] > ma["route_time_s"] * 1.15
     assert mb["reached"] and mb["stop_error_m"] < 0.055
+    seen: list[float] = []
+
+    def spy(params: VehicleParams) -> Estimator:
+        seen.append(params.wheel_factor)
+        return PassthroughEstimator(params.half_track_m)
+
+    for p in (p1, p2):
+        simulate(load_scenario(p), estimator_factory=spy, record_aims=False)
+    assert seen == [1.3, 1.3]
+
+
+def test_a_true_antenna_unlike_the_configured_one_changes_the_motion_not_the_chain(tmp_path):
+    base = "waypoints = [[0, 0], [30, 0]]\n[robot]\ngps_antenna_m = [-0.5, 0.0]\n"
+    p1, p2 = tmp_path / "a.toml", tmp_path / "b.toml"
+    p1.write_text(base + "[sensors]\ngps_antenna_m = [-0.5, 0.0]\n")
+    p2.write_text(base + "[sensors]\ngps_antenna_m = [-0.5, 0.1]\n")
+    s1, s2 = load_scenario(p1), load_scenario(p2)
+    assert s1.configured_antenna_m == s2.configured_antenna_m == (-0.5, 0.0)
+    t1 = simulate(s1, "default", record_aims=False).trajectory
+    t2 = simulate(s2, "default", record_aims=False).trajectory
+    # Told the antenna is on the axis while it is 10 cm left, the robot steers the wrong point.
+    assert abs(t1.y[len(t1) // 2] - t2.y[len(t2) // 2]) > 0.03
 
 
 def _metrics_of(path):

@@ -14,10 +14,10 @@ from altar.guidance.registry import make_controller, resolve
 from altar.sim.compare import clean
 from altar.sim.metrics import score
 from altar.sim.run import simulate
-from altar.sim.scenario import load_scenario, parse_scenario
+from altar.sim.scenario import load_scenario, parse_scenario, scenario_files
 
 ROOT = Path(__file__).resolve().parents[2]
-PUBLIC = sorted((ROOT / "scenarios").glob("*.toml"))
+PUBLIC = scenario_files(ROOT / "scenarios")
 FIELD_PUBLIC = [
     ROOT / "scenarios" / "seed-route-field.toml",
     ROOT / "scenarios" / "rows-headland.toml",

@@ -80,3 +80,12 @@ def test_route_is_required_with_its_keys():
         parse_distribution({}, "t", "t.toml")
     with pytest.raises(DistributionError, match=r"route\.turn_deg: missing"):
         parse_distribution({"route": {"segments": 1, "length_m": 5.0}}, "t", "t.toml")
+
+
+def test_the_public_distribution_is_the_packaged_one() -> None:
+    from importlib import resources
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    ref = resources.files("altar.study").joinpath("distributions", "study-field.toml")
+    assert (root / "scenarios" / "study-field.toml").read_text() == ref.read_text()

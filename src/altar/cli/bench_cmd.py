@@ -7,7 +7,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from altar.sim.scenario import Scenario, ScenarioError, load_scenario
+from altar.sim.scenario import (
+    DISTRIBUTION_PREFIX,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_files,
+)
 
 #: The public scenarios, from the repository's scenarios/ directory when run from the tree.
 DEFAULT_DIR = Path("scenarios")
@@ -47,8 +53,8 @@ def register(sub: Any) -> None:
 def _scenarios(files: list[str] | None) -> list[Scenario]:
     if files:
         return [load_scenario(f) for f in files]
-    if DEFAULT_DIR.is_dir() and any(DEFAULT_DIR.glob("*.toml")):
-        return [load_scenario(f) for f in sorted(DEFAULT_DIR.glob("*.toml"))]
+    if DEFAULT_DIR.is_dir() and scenario_files(DEFAULT_DIR):
+        return [load_scenario(f) for f in scenario_files(DEFAULT_DIR)]
     from importlib import resources
 
     from altar.sim.scenario import builtin_scenario
@@ -56,7 +62,7 @@ def _scenarios(files: list[str] | None) -> list[Scenario]:
     names = sorted(
         p.name.removesuffix(".toml")
         for p in resources.files("altar.sim").joinpath("scenarios").iterdir()
-        if p.name.endswith(".toml")
+        if p.name.endswith(".toml") and not p.name.startswith(DISTRIBUTION_PREFIX)
     )
     return [builtin_scenario(n) for n in names]
 

@@ -138,7 +138,7 @@ def _search(
             phi_i = sign * math.radians(deg)
             base = math.atan2(math.sin(phi_i - phi0), math.cos(phi_i - phi0))
             for turn1 in (base, base - math.copysign(2.0 * math.pi, base)):
-                if abs(turn1) > 1.75 * math.pi:
+                if abs(turn1) > 1.97 * math.pi:
                     continue
                 t1 = _turn_samples(turn1, kappa, clothoid, phi0)
                 t2 = _turn_samples(-phi_i, kappa, clothoid, phi_i)

@@ -424,6 +424,19 @@ def _fields(obj: Any) -> dict[str, Any]:
     return {k: getattr(obj, k) for k in obj.__dataclass_fields__}
 
 
+#: Study distributions (altar study) live beside the scenarios but are not scenarios.
+DISTRIBUTION_PREFIX = "study-"
+
+
+def scenario_files(directory: str | Path) -> list[Path]:
+    """The scenario files of a directory, sorted, without the study distributions in it."""
+    return [
+        p
+        for p in sorted(Path(directory).glob("*.toml"))
+        if not p.name.startswith(DISTRIBUTION_PREFIX)
+    ]
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file (raises ScenarioError naming the file)."""
     p = Path(path)
