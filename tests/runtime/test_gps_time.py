@@ -127,3 +127,24 @@ def test_a_suspect_configuration_reaches_the_mcc_as_0x0a_and_is_not_a_stop():
 
     errors = asyncio.run(main())
     assert errors == [0x0A]  # once, and the route ran to its end in auto
+
+
+def test_preloaded_route_starts_on_the_scenario_s_start_segment():
+    sc = parse_scenario(
+        {
+            "origin": ORIGIN,
+            "waypoints": [[0, 0], [10, 0], [10, 10], [0, 10]],
+            "start_segment": 2,
+            "start": {"x": 9.0, "y": 9.0, "heading_deg": 90.0},
+        }
+    )
+
+    async def main():
+        robot = SimulatedRobot(SimulatedRobotOptions(sc, listen_port=0, preload_route=True))
+        await robot.start()
+        try:
+            return robot.runtime.planner.route.cursor, len(robot.runtime.planner.get_waypoints())
+        finally:
+            await robot.stop()
+
+    assert asyncio.run(main()) == (2, 4)

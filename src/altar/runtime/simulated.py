@@ -230,8 +230,12 @@ class SimulatedRobot:
         await self.base_driver.start()
         if o.preload_route:
             frame = self.world.frame
+            planner = self.runtime.planner
             for x, y in o.scenario.waypoints:
-                self.runtime.planner.add_waypoint(*frame.to_latlon(x, y))
+                planner.add_waypoint(*frame.to_latlon(x, y))
+            if o.scenario.start_segment:  # a resume mid-route: auto starts on that segment
+                planner.route.select(o.scenario.start_segment)
+                planner.publish_active()
         await self._wait_ready()
         await self.runtime.start_server()
         log.info("simulated robot ready: MCC port %s:%d", o.listen_host, self.port)
