@@ -153,20 +153,7 @@ def _numbers(path: Path) -> list[tuple[int, float]]:
 
 @pytest.mark.parametrize(
     "path",
-    [
-        pytest.param(
-            p,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="default.py still copies 3.51 (PrecisionParams.max_yaw_rate_radps); "
-                "delete this marker once it comes from VehicleParams",
-            ),
-        )
-        if p.name == "default.py"
-        else p
-        for p in VEHICLE_USERS
-        if p.exists()
-    ],
+    [p for p in VEHICLE_USERS if p.exists()],
     ids=lambda p: f"{p.parent.name}/{p.name}",
 )
 def test_no_copied_vehicle_figures(path: Path) -> None:

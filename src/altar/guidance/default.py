@@ -26,6 +26,7 @@ from altar.guidance.path import CornerPiece, LinePiece, PathPoint, Piece, latera
 from altar.planning.corner import Corner, CornerLimits, plan_corner, turn_speed
 from altar.planning.join import JoinParams, plan_join
 from altar.planning.route import Segment
+from altar.vehicle.params import ROBUROC4, VehicleParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,10 +67,18 @@ class PrecisionParams:
     full_slow_heading_error_rad: float = 0.9
     #: The yaw-rate scale assumed in planning is the learnt one minus this many sigmas.
     slip_plan_sigmas: float = 2.0
-    max_yaw_rate_radps: float = 3.51
+    max_yaw_rate_radps: float = ROBUROC4.measured_max_yaw_rate_radps
     #: Let the speed rise on a corner's exit clothoid as its curvature falls. Off: the base
     #: cannot both speed up and unwind the yaw rate that fast; the lag excites an oscillation.
     accelerate_on_exit: bool = False
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams) -> PrecisionParams:
+        """The law's defaults with the configured vehicle's limits."""
+        return cls(
+            limits=CornerLimits.for_vehicle(vehicle),
+            max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
+        )
 
     def __post_init__(self) -> None:
         for name in (

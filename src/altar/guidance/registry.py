@@ -14,19 +14,13 @@ from altar.guidance.helmsman import Helmsman, HelmsmanParams
 from altar.guidance.pure_pursuit import PurePursuit, PurePursuitParams
 from altar.guidance.rpp import RegulatedPurePursuit, RppParams
 from altar.guidance.stanley import Stanley, StanleyParams
-from altar.planning.corner import CornerLimits
 from altar.vehicle.params import ROBUROC4, VehicleParams
 
 ControllerFactory = Callable[[VehicleParams], Controller]
 
 
 def _precision(vehicle: VehicleParams) -> Controller:
-    return PrecisionGuidance(
-        PrecisionParams(
-            limits=CornerLimits.for_vehicle(vehicle),
-            max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
-        )
-    )
+    return PrecisionGuidance(PrecisionParams.for_vehicle(vehicle))
 
 
 _FACTORIES: dict[str, ControllerFactory] = {

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 
 from altar.control.chain import MODE_AUTO, ChainOutput, ChainParams, OnboardChain
 from altar.control.failsafe import StopReason
+from altar.control.limits import LimiterParams
 from altar.estimation.estimator import Estimator
 from altar.estimation.measurements import (
     HeadingMeasurement,
@@ -20,7 +21,8 @@ from altar.estimation.measurements import (
 from altar.estimation.passthrough import PassthroughEstimator
 from altar.geo import compass_deg_to_heading_rad
 from altar.guidance.registry import make_controller
-from altar.planning.route import Route
+from altar.planning.route import Route, RouteParams
+from altar.planning.segments import effective_radius_m
 from altar.sim.scenario import Scenario
 from altar.sim.trajectory import Trajectory
 from altar.sim.world import DYNAMICS_DT_S, World
@@ -88,16 +90,19 @@ def simulate(
             scenario.configured_antenna_m,
         )
     world = World(scenario, params)
-    route = Route()
+    route = Route(RouteParams(turn_radius_m=effective_radius_m(robot_params)))
     for x, y in scenario.waypoints:
         route.add(x, y)
     if scenario.start_segment:
         route.select(scenario.start_segment)
     chain = OnboardChain(
-        make_controller(name),
+        make_controller(name, robot_params),
         estimator_factory(robot_params),
         route,
-        ChainParams(speed_scale=speed_scale if speed_scale is not None else scenario.speed_scale),
+        ChainParams(
+            limiter=LimiterParams.for_vehicle(robot_params),
+            speed_scale=speed_scale if speed_scale is not None else scenario.speed_scale,
+        ),
     )
     chain.set_mode(MODE_AUTO)
     result = SimResult(scenario, name, Trajectory())
