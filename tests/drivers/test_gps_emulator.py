@@ -67,3 +67,18 @@ def test_commands_ack_nak_pop_reset_and_prt() -> None:
 def test_bad_params() -> None:
     with pytest.raises(ValueError, match="port"):
         Mb100Params(port="D")
+
+
+def test_utc_is_the_true_time_plus_the_epoch_the_emulator_is_given() -> None:
+    # The simulated robot moves the epoch to put its clock off GPS time (and to step it); the
+    # sentences (POS and GGA) keep writing the fix's true time on top of it, wrapping at midnight.
+    dev = Mb100Device(Mb100Params(gga_interval_s=0.05))
+    assert dev.utc_at_t0_s == 10 * 3600.0
+    dev.utc_at_t0_s = 86400.0 - 3600.3
+    out = dev.fixes([FakeFix(0.0), FakeFix(3600.5)])
+    times = [
+        s.utc_s
+        for s in (parse_sentence(line) for line in out.split(b"\r\n") if line)
+        if isinstance(s, PashrPos | Gga)
+    ]
+    assert times == pytest.approx([82799.7, 82799.7, 0.2, 0.2])
