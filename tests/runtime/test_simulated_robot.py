@@ -258,3 +258,34 @@ def test_bad_time_scale_and_scenario_are_refused(tmp_path):
         timeout=30,
     )
     assert r.returncode == 2 and "time-scale" in r.stderr
+
+
+def test_the_robot_is_configured_from_robot_and_the_world_from_the_truth():
+    def robot_for(true_antenna, true_factor):
+        sc = parse_scenario(
+            {
+                "origin": {"lat": 57.0147, "lon": 9.986},
+                "waypoints": [[0, 0], [10, 0]],
+                "sensors": {"gps_antenna_m": true_antenna},
+                "vehicle": {"wheel_factor": true_factor},
+                "robot": {
+                    "gps_antenna_m": [-0.5, 0.3],
+                    "wheel_factor": 1.3,
+                    "estimator": "passthrough",
+                },
+            }
+        )
+        robot = SimulatedRobot(SimulatedRobotOptions(sc, listen_port=0))
+        robot._tmp.cleanup()  # never started: nothing else to release
+        return robot
+
+    a = robot_for([-0.52, 0.33], 1.26)
+    b = robot_for([-0.45, 0.25], 1.34)
+    for r in (a, b):  # the chain's configuration does not move with the truth
+        assert r.config.antenna_m == (-0.5, 0.3)
+        assert r.config.vehicle.wheel_factor == 1.3 and r.config.estimator == "passthrough"
+        assert type(r.runtime.controller.chain.estimator).__name__ == "PassthroughEstimator"
+    # ... while the world and the emulated base do.
+    assert a.world.scenario.sensors.gps_antenna_m == (-0.52, 0.33)
+    assert a.base_emulator.config.base.wheel_factor == 1.26
+    assert b.base_emulator.config.base.wheel_factor == 1.34
