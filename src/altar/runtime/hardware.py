@@ -52,7 +52,7 @@ def run_hardware(args: argparse.Namespace) -> int:
         return 2
 
 
-#: Robot seconds between looks at the chain's health (what changed goes to the log).
+#: Seconds between looks at the chain's health (what changed goes to the log).
 HEALTH_LOG_PERIOD_S = 1.0
 
 
