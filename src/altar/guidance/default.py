@@ -174,10 +174,12 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         return isinstance(piece, CornerPiece) and piece.corner is self._corner_out
 
-    def _plan_join(
-        self, t: float, est: Estimate, seg: Segment, route: RouteView, scale: float
-    ) -> None:
-        """Plan a path from the pose onto the segment's line (None when already on it)."""
+    def _plan_join(self, t: float, est: Estimate, seg: Segment, route: RouteView) -> None:
+        """Plan a path from the pose onto the segment's line (None when already on it).
+
+        With the learnt yaw-rate scale, not the conservative one corners are planned with: a
+        join starts where the skid is least known, and a vehicle that turns wider than planned
+        is re-planned from where it stands."""
         self._replanned_t = t
         along = (est.x_m - seg.start[0]) * math.cos(seg.direction_rad) + (
             est.y_m - seg.start[1]
@@ -200,7 +202,7 @@ class PrecisionGuidance:
             seg.start,
             seg.direction_rad,
             limit - along,
-            scale,
+            _yaw_scales(est, self.params)[0],
             route.speed_scale,
             self.params.limits,
             self.params.join,
@@ -251,7 +253,7 @@ class PrecisionGuidance:
         self._piece, self._s = 0, (s if on_out else 0.0)
         if not carried:
             # A first segment, a resume or a route changed under the vehicle: join from the pose.
-            self._plan_join(t, est, seg, route, plan_scale)
+            self._plan_join(t, est, seg, route)
 
     def _set_out(
         self, t: float, seg: Segment, nxt: Segment | None, plan_scale: float, speed_scale: float
@@ -374,7 +376,7 @@ class PrecisionGuidance:
             or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
         ) and t_s - self._replanned_t >= p.replan_interval_s:
             # Far off the path (pushed, or a route changed): a new join from here.
-            self._plan_join(t_s, estimate, seg, route, plan_scale)
+            self._plan_join(t_s, estimate, seg, route)
             pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]
 

@@ -45,16 +45,20 @@ _INTERCEPTS_DEG = (
 )
 
 
+#: A crossing counts as joining (the metrics' acquisition) when the heading is within 90° of the
+#: line's; planned crossings keep 5° clear of that, as the executed path is never exact.
+_ALONG_COS = -math.sin(math.radians(5.0))
+
+
 @dataclass(frozen=True, slots=True)
 class JoinParams:
     """Tunables of the join planner (true units)."""
 
-    #: Highest speed planned for a join (m/s), before the speed scale.
-    max_speed_mps: float = 1.3
-    #: Join speeds tried, as fractions of max_speed_mps × the speed scale.
-    speed_fractions: tuple[float, ...] = (1.0,)
+    #: Join speeds tried, as fractions of the vehicle's top speed × the speed scale; the
+    #: quickest join that stays on its side wins.
+    speed_fractions: tuple[float, ...] = (0.35, 0.5, 0.65, 0.8)
     #: Fraction of the curvature the limits allow, kept as tracking headroom.
-    curvature_fraction: float = 0.8
+    curvature_fraction: float = 0.9
     #: No join is planned within these of the line (m, rad): the tracker's linear range.
     on_line_m: float = 0.03
     on_line_rad: float = math.radians(4.0)
@@ -107,7 +111,7 @@ def _excursion(ws: list[float], hs: list[float], band_m: float) -> float:
     inside = False
     for w, h in zip(ws, hs, strict=True):
         if not inside:
-            inside = abs(w) <= band_m and math.cos(h) > 0.0
+            inside = abs(w) <= band_m and math.cos(h) > _ALONG_COS
         if inside:
             worst = max(worst, abs(w) - band_m)
     return worst
@@ -205,19 +209,17 @@ def plan_join(
     )
     if not needs_join(w0, phi0, p):
         return None
-    v_design = min(p.max_speed_mps, limits.max_speed_mps) * speed_scale
-    v_design = max(v_design, 2.0 * limits.min_wheel_speed_mps)
-    # At the join speed after a straight lead-in that slows down to it; slower where a tight
-    # turn must begin at once (the clothoid shortens with v²); or, already moving faster,
-    # turning at once at the speed the vehicle has, if it can turn at all there. Among those
+    # A few join speeds: slower turns tighter once the wheels' and the yaw rate's limits bind,
+    # faster gets there sooner. Each slows down first on a straight lead-in if the vehicle
+    # moves faster; moving, turning at once at its own speed is tried too. Among the paths
     # that stay on their side, the quickest wins.
-    speeds = [
-        v_design * f for f in p.speed_fractions if v_design * f >= 2.0 * limits.min_wheel_speed_mps
-    ]
-    if v_mps > v_design:
+    v_least = 2.0 * limits.min_wheel_speed_mps
+    v_top = limits.max_speed_mps * speed_scale
+    speeds = [v_top * f for f in p.speed_fractions if v_top * f >= v_least] or [v_least]
+    if v_mps > min(speeds):
         speeds.append(v_mps)
     best: tuple[tuple[int, int, float], _Candidate, float, float, float] | None = None
-    for v_j in speeds or [v_design]:
+    for v_j in speeds:
         k_lim = curvature_limit(v_j, yaw_scale, speed_scale, limits)
         if not k_lim > 0.25:
             continue
