@@ -41,6 +41,8 @@ class PrecisionParams:
     replan_offset_m: float = 0.25
     replan_heading_rad: float = 0.6
     replan_interval_s: float = 0.5
+    #: After a join, its speed is held this far along the line (m).
+    join_settle_m: float = 1.0
     #: A join should end this far before the segment hands over (m).
     join_margin_m: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
@@ -60,6 +62,8 @@ class PrecisionParams:
     #: Final approach: v = stop_gain · distance near the end (1/s), stop within tolerance (m).
     stop_gain_per_s: float = 3.0
     stop_tolerance_m: float = 0.003
+    #: The least speed of the final approach (m/s, × the speed scale).
+    approach_floor_mps: float = 0.05
     #: The speed target is read this far ahead in time (one control cycle) (s).
     speed_lead_s: float = 0.05
     #: Heading errors beyond these start / fully slow the vehicle to turn tightly (rad).
@@ -331,6 +335,10 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         if isinstance(piece, CornerPiece):
             v = min(v, self._corner_speed_at(piece, self._s + lead, plan_scale))
+        elif self._join is not None and self._piece == 1 and self._s < p.join_settle_m:
+            # Hold the join's speed a little onto the line: leaving the turn's small errors
+            # behind at the join speed, not while speeding up to the top speed.
+            v = min(v, self._join.speed_mps)
         for j in range(self._piece + 1, len(self._pieces)):
             pj = self._pieces[j]
             if isinstance(pj, CornerPiece):
@@ -415,6 +423,10 @@ class PrecisionGuidance:
         omega_true = max(-w_cap, min(w_cap, omega_true))
 
         v = self._speed_target(estimate, seg, route, plan_scale)
+        if seg.is_last:
+            # Creep on at least this fast to the end: a slope's drift (which the wheels do not
+            # see) must not hold the vehicle short of it for ever.
+            v = max(v, p.approach_floor_mps * route.speed_scale)
         # A large heading error (a start facing away): slow down to turn tightly.
         big = abs(err)
         if big > p.slow_heading_error_rad:

@@ -56,7 +56,7 @@ class JoinParams:
 
     #: Join speeds tried, as fractions of the vehicle's top speed × the speed scale; the
     #: quickest join that stays on its side wins.
-    speed_fractions: tuple[float, ...] = (0.35, 0.5, 0.65, 0.8)
+    speed_fractions: tuple[float, ...] = (0.35, 0.5, 0.65)
     #: Fraction of the curvature the limits allow, kept as tracking headroom.
     curvature_fraction: float = 0.9
     #: No join is planned within these of the line (m, rad): the tracker's linear range.
