@@ -97,8 +97,9 @@ def test_lever_arm_learnt_within_5mm_after_turns(clock_and_antenna: Run) -> None
     last = run.outputs[-1]
     assert last.health.lever_arm_learnt and last.estimate.lever_arm_learnt
     learnt = [o for o in run.outputs if o.health.lever_arm_learnt]
-    # Learnt after the first turns (by the third corner of five), and from then within 5 mm.
-    assert learnt[0].t_s - run.outputs[0].t_s < 25.0
+    # Learnt after the first turns (within the first three quarters of the route, whose five
+    # corners are spread over it), and from then on within 5 mm.
+    assert learnt[0].t_s - run.outputs[0].t_s < 0.75 * (run.outputs[-1].t_s - run.outputs[0].t_s)
     for o in learnt:
         ax, ay = o.estimate.antenna_m
         assert math.hypot(ax - TRUE_ANTENNA[0], ay - TRUE_ANTENNA[1]) < 0.005

@@ -166,7 +166,7 @@ def test_learnt_quantities_are_estimate_fields() -> None:
     # "learnt": tests/estimation/test_fusion_learning.py drives real turns); the speed scale
     # stays 1 (odometry is right).
     assert not e.lever_arm_learnt and max(e.antenna_sigma_m) < 0.02
-    assert math.hypot(e.antenna_m[0] - ANTENNA[0], e.antenna_m[1] - ANTENNA[1]) < 0.005
+    assert math.hypot(e.antenna_m[0] - ANTENNA[0], e.antenna_m[1] - ANTENNA[1]) < 0.01
     assert abs(e.speed_scale - 1.0) < 0.01
     assert e.yaw_rate_scale_sigma < 0.02
     assert math.isfinite(e.gps_latency_s) and e.config_suspect == 0

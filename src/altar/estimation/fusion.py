@@ -3,17 +3,23 @@
 State (centre of the vehicle, not the antenna): x, y (m), heading θ (rad CCW from east), compass
 bias b (rad, what the compass adds to θ), yaw-rate scale s (true yaw rate ÷ odometry yaw rate,
 1 − skid), speed scale k (true speed ÷ odometry speed), the antenna lever arm ax, ay (m, vehicle
-frame) and the GPS's fixed latency L (s).
+frame), the GPS's fixed latency L (s) and a world-frame drift dx, dy (m/s: a side slope's creep,
+which the wheels do not see; without it a creeping vehicle at a stop drags k towards 0). The drift
+is corrected only while the wheels are nearly still (moving, it cannot be told from a heading or
+speed-scale error).
 
 - Odometry drives the prediction (dead reckoning), so a GPS outage is bridged, and a skid-steer's
-  overstated yaw rate is learnt as s.
+  overstated yaw rate is learnt as s. Skid changes with the ground: the heading's process noise
+  grows with the yaw rate, and a GPS fix that the model cannot explain while turning (into or out
+  of mud) re-opens s so it re-learns within a few fixes.
 - A GPS fix measures the ANTENNA: centre + R(θ)·lever arm. Its velocity (speed, course) measures
   R(θ)·(k·v − s·ω·a_y, s·ω·a_x), which makes the heading observable to a fraction of a degree
   whenever the vehicle moves.
 - The lever arm starts at the configured (tape-measured) antenna position with a prior of a few
   centimetres and is learnt in turns: the antenna's rotation about the centre and the ω × a term
   of its velocity show it; going straight it cannot be told from the centre's own position, so it
-  stays where it was. It counts as learnt once both axes are known to `lever_arm_learnt_sigma_m`.
+  stays where it was, and a surprising fix (a sudden skid) does not move it either. It counts as
+  learnt once both axes are known to `lever_arm_learnt_sigma_m` (5 mm, 1-sigma).
 - The compass measures θ + b; an innovation outside the gate (a degauss spike, an outlier) is
   rejected, so b converges to the compass's residual bias while moving.
 - Fixes carry the time they were taken: a late fix is compared with the stored state of its own
@@ -57,8 +63,8 @@ from altar.vehicle.params import ROBUROC4
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
 
-IX, IY, ITH, IB, IS, IK, IAX, IAY, IL = range(9)
-N_STATE = 9
+IX, IY, ITH, IB, IS, IK, IAX, IAY, IL, IDX, IDY = range(11)
+N_STATE = 11
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,8 +91,16 @@ class FusionParams:
     initial_speed_scale_sigma: float = 0.05
     #: The configured antenna position is a tape measurement: this good per axis (m).
     antenna_sigma_m: float = 0.02
-    #: The lever arm is corrected only while turning faster than this (rad/s).
+    #: The lever arm is corrected only while turning faster than this (rad/s), and only from
+    #: fixes the model explains (normalised innovation squared per component below this): a
+    #: heading gone wrong in a sudden skid must not be learnt as a lever arm.
     lever_arm_min_yaw_rate_radps: float = 0.3
+    lever_arm_max_nis: float = 3.0
+    #: Ground changes (into or out of mud) step the skid: a GPS update this surprising (NIS per
+    #: component) while turning re-opens the yaw-rate scale to this spread, so it re-learns in
+    #: a few fixes instead of the random walk's tens of seconds.
+    skid_change_nis: float = 4.0
+    skid_change_sigma: float = 0.15
     #: The lever arm counts as learnt once both axes' 1-sigma are below this (m).
     lever_arm_learnt_sigma_m: float = 0.005
     #: GPS latency prior: the middle of what a serial RTK receiver shows (0–0.1 s), ± half of it.
@@ -98,12 +112,21 @@ class FusionParams:
     #: random walks of b (rad/√s), s and k (1/√s).
     speed_noise_fraction: float = 0.03
     yaw_rate_noise_radps: float = 0.02
+    #: ... plus this fraction of the yaw rate: skid changes with the ground (mud) and is worst
+    #: in tight turns, where the heading must follow the compass and GPS course quickly.
+    yaw_rate_noise_fraction: float = 0.05
     bias_walk: float = math.radians(0.02)
     yaw_scale_walk: float = 0.01
     speed_scale_walk: float = 0.002
     #: Random walks of the lever arm (m/√s) and the latency (s/√s): nearly constants.
     antenna_walk: float = 0.0002
     latency_walk: float = 0.0005
+    #: World-frame drift: prior (m/s, per axis) and random walk (m/s/√s).
+    drift_sigma_mps: float = 0.01
+    drift_walk: float = 0.0003
+    #: The drift is corrected only below this odometry speed (m/s): moving, it is one with a
+    #: heading or speed-scale error; nearly still, the GPS velocity is the drift itself.
+    drift_max_speed_mps: float = 0.5
     #: Odometry time jumping ahead by more than this (or running back) is a clock step (s).
     clock_step_s: float = 0.4
     #: Stored states for late measurements (s).
@@ -208,6 +231,7 @@ class FusionEstimator:
         self._P: Matrix = np.eye(N_STATE)
         self._P[IAX, IAX] = self._P[IAY, IAY] = p.antenna_sigma_m**2
         self._P[IL, IL] = p.initial_latency_sigma_s**2
+        self._P[IDX, IDX] = self._P[IDY, IDY] = p.drift_sigma_mps**2
         self._initialised = False
         self._t = -math.inf
         self._v_odo = 0.0
@@ -324,7 +348,7 @@ class FusionEstimator:
         c, s = math.cos(th), math.sin(th)
         x = fix.x_m - (c * ax - s * ay)
         y = fix.y_m - (s * ax + c * ay)
-        self._x = np.array([x, y, th, 0.0, 1.0, 1.0, ax, ay, self._x[IL]])
+        self._x = np.array([x, y, th, 0.0, 1.0, 1.0, ax, ay, self._x[IL], 0.0, 0.0])
         sb = p.initial_bias_sigma_rad
         sc = p.compass_sigma_rad
         sa = p.antenna_sigma_m
@@ -345,6 +369,7 @@ class FusionEstimator:
         P[IS, IS] = p.initial_yaw_scale_sigma**2
         P[IK, IK] = p.initial_speed_scale_sigma**2
         P[IL, IL] = p.initial_latency_sigma_s**2
+        P[IDX, IDX] = P[IDY, IDY] = p.drift_sigma_mps**2
         self._P = P
         self._t = max(fix.t_s, head.t_s)
         self._t_position = fix.t_s
@@ -373,8 +398,8 @@ class FusionEstimator:
         dth = s * w * dt
         thm = th + dth * 0.5
         cm, sm = math.cos(thm), math.sin(thm)
-        X[IX] += k * v * cm * dt
-        X[IY] += k * v * sm * dt
+        X[IX] += (k * v * cm + X[IDX]) * dt
+        X[IY] += (k * v * sm + X[IDY]) * dt
         X[ITH] = wrap_angle(th + dth)
         F = np.eye(N_STATE)
         F[IX, ITH] = -k * v * sm * dt
@@ -384,15 +409,17 @@ class FusionEstimator:
         F[IX, IK] = v * cm * dt
         F[IY, IK] = v * sm * dt
         F[ITH, IS] = w * dt
+        F[IX, IDX] = F[IY, IDY] = dt
         q = np.zeros(N_STATE)
         sv = p.speed_noise_fraction * abs(v) + 0.005
         q[IX] = q[IY] = (sv * dt) ** 2 + 1e-8 * dt
-        q[ITH] = (p.yaw_rate_noise_radps**2) * dt
+        q[ITH] = (p.yaw_rate_noise_radps + p.yaw_rate_noise_fraction * abs(s * w)) ** 2 * dt
         q[IB] = p.bias_walk**2 * dt
         q[IS] = p.yaw_scale_walk**2 * dt
         q[IK] = p.speed_scale_walk**2 * dt
         q[IAX] = q[IAY] = p.antenna_walk**2 * dt
         q[IL] = p.latency_walk**2 * dt
+        q[IDX] = q[IDY] = p.drift_walk**2 * dt
         self._P = F @ self._P @ F.T + np.diag(q)
 
     def _store(self) -> None:
@@ -436,12 +463,20 @@ class FusionEstimator:
             self._update_compass(m)
 
     def _update(
-        self, innov: Vector, H: Matrix, R: Matrix, gate: float, frozen: tuple[int, ...] = ()
+        self,
+        innov: Vector,
+        H: Matrix,
+        R: Matrix,
+        gate: float,
+        frozen: tuple[int, ...] = (),
+        frozen_above_nis: float = math.inf,
+        frozen_if_surprising: tuple[int, ...] = (),
     ) -> tuple[bool, float]:
         """A gated update; returns (accepted, normalised innovation squared).
 
-        `frozen` states are considered but not corrected (a Schmidt update: their rows of the
-        gain are zero; the Joseph form keeps the covariance right for any gain).
+        `frozen` states (and `frozen_if_surprising` ones when the NIS per component exceeds
+        `frozen_above_nis`) are considered but not corrected (a Schmidt update: their rows of
+        the gain are zero; the Joseph form keeps the covariance right for any gain).
         """
         P = self._P
         PHt = P @ H.T
@@ -451,6 +486,8 @@ class FusionEstimator:
         if nis > gate * gate * len(innov):
             return False, nis
         K = PHt @ Sinv
+        if nis > frozen_above_nis * len(innov):
+            frozen = frozen + frozen_if_surprising
         for i in frozen:
             K[i, :] = 0.0
         self._x = self._x + K @ innov
@@ -496,8 +533,8 @@ class FusionEstimator:
             [
                 st.x_m + c * ax - s * ay,
                 st.y_m + s * ax + c * ay,
-                c * fwd - s * lat,
-                s * fwd + c * lat,
+                c * fwd - s * lat + X[IDX],
+                s * fwd + c * lat + X[IDY],
             ]
         )
         return st, h, fwd, lat
@@ -527,6 +564,7 @@ class FusionEstimator:
         H[3, ITH] = c * fwd - s * lat
         dfwd_dk, dfwd_ds = st.v_odo_mps, -st.omega_odo_radps * ay
         dlat_ds = st.omega_odo_radps * ax
+        H[2, IDX] = H[3, IDY] = 1.0
         H[2, IK] = c * dfwd_dk
         H[3, IK] = s * dfwd_dk
         H[2, IS] = c * dfwd_ds - s * dlat_ds
@@ -549,8 +587,13 @@ class FusionEstimator:
         S_pos = (H @ self._P @ H.T + R)[:2, :2]
         # Going straight the lever arm cannot be told from the centre's position: what it would
         # pick up there is other states' error, so it is only corrected in turns.
-        frozen = (IAX, IAY) if abs(w) < p.lever_arm_min_yaw_rate_radps else ()
-        accepted, nis = self._update(innov, H, R, math.inf if forced else p.gps_gate, frozen)
+        lever: tuple[int, ...] = (IAX, IAY)
+        frozen = lever if abs(w) < p.lever_arm_min_yaw_rate_radps else ()
+        if abs(st.v_odo_mps) > p.drift_max_speed_mps:
+            frozen = (*frozen, IDX, IDY)
+        accepted, nis = self._update(
+            innov, H, R, math.inf if forced else p.gps_gate, frozen, p.lever_arm_max_nis, lever
+        )
         # Innovations in the vehicle frame, normalised by their predicted spread.
         along_p = c * innov[0] + s * innov[1]
         across_p = -s * innov[0] + c * innov[1]
@@ -569,6 +612,9 @@ class FusionEstimator:
         )
         self.monitor.on_gps(t_fix, float(X[IK] * st.v_odo_mps), float(along_p), accepted)
         self._evaluate_monitor(t_fix)
+        turning = abs(w) >= p.lever_arm_min_yaw_rate_radps
+        if turning and nis > p.skid_change_nis * len(innov):
+            self._P[IS, IS] = max(self._P[IS, IS], p.skid_change_sigma**2)
         if accepted:
             self._gps_rejects = 0
             self.gps_accepted += 1
@@ -628,8 +674,8 @@ class FusionEstimator:
         w = X[IS] * self._w_odo
         dt = max(0.0, t_s - self._t)
         th = X[ITH] + w * dt * 0.5
-        x = X[IX] + v * math.cos(th) * dt
-        y = X[IY] + v * math.sin(th) * dt
+        x = X[IX] + (v * math.cos(th) + X[IDX]) * dt
+        y = X[IY] + (v * math.sin(th) + X[IDY]) * dt
         sax = math.sqrt(max(P[IAX, IAX], 0.0))
         say = math.sqrt(max(P[IAY, IAY], 0.0))
         return FusionEstimate(
