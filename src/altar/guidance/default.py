@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
-from altar.guidance.base import STOP, Command, Diagnostics, RouteView
+from altar.guidance.base import NO_DIAGNOSTICS, STOP, Command, Diagnostics, RouteView
 from altar.guidance.path import CornerPiece, LinePiece, PathPoint, Piece, lateral_error
 from altar.planning.corner import Corner, CornerLimits, plan_corner, turn_speed
 from altar.planning.join import JoinParams, plan_join
@@ -62,7 +62,7 @@ class PrecisionParams:
     #: Final approach: v = stop_gain · distance near the end (1/s), stop within tolerance (m).
     stop_gain_per_s: float = 3.0
     stop_tolerance_m: float = 0.003
-    #: The least speed of the final approach (m/s, × the speed scale).
+    #: The least speed of the final approach (m/s), above a side slope's creep.
     approach_floor_mps: float = 0.05
     #: The speed target is read this far ahead in time (one control cycle) (s).
     speed_lead_s: float = 0.05
@@ -134,6 +134,8 @@ class PrecisionGuidance:
         self._next_turn_cache: dict[tuple[int, int, int], float] = {}
         self._join: Corner | None = None
         self._replanned_t = -math.inf
+        #: A re-plan in the turn onto the next segment joins that segment after the hand-over.
+        self._join_next = False
 
     # --- planning -----------------------------------------------------------------------------
     def _plan_out(
@@ -245,7 +247,9 @@ class PrecisionGuidance:
             and seg.index == self._seg_index + 1
             and self._corner_out is not None
             and self._corner_out.corner == seg.start
+            and not self._join_next
         )
+        self._join_next = False
         on_out = carried and self._on_out()
         s = self._s
         self._corner_in = self._corner_out if carried else None
@@ -383,7 +387,11 @@ class PrecisionGuidance:
             abs(e) > p.replan_offset_m
             or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
         ) and t_s - self._replanned_t >= p.replan_interval_s:
-            # Far off the path (pushed, or a route changed): a new join from here.
+            # Far off the path (pushed, a skid the corner was not planned for, a route changed):
+            # a new join from here; in the turn onto the next segment, onto that segment.
+            if self._on_out() and route.next_segment is not None:
+                self._join_next = True
+                return Command(0.0, 0.0, NO_DIAGNOSTICS, advance=True)
             self._plan_join(t_s, estimate, seg, route)
             pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]
@@ -426,7 +434,7 @@ class PrecisionGuidance:
         if seg.is_last:
             # Creep on at least this fast to the end: a slope's drift (which the wheels do not
             # see) must not hold the vehicle short of it for ever.
-            v = max(v, p.approach_floor_mps * route.speed_scale)
+            v = max(v, p.approach_floor_mps)
         # A large heading error (a start facing away): slow down to turn tightly.
         big = abs(err)
         if big > p.slow_heading_error_rad:
