@@ -118,10 +118,9 @@ class OnboardChain:
         if not self.clock.observe(m.t_s, t_arrival_s):
             return  # the robot's clock is stepping: this fix's time is unknown
         latency = self.estimator.estimate(t_arrival_s).gps_latency_s
-        if not math.isfinite(latency):
-            latency = 0.0
-        t_robot = self.clock.to_robot(m.t_s, t_arrival_s, latency)
-        self._fix_latency_s = t_arrival_s - t_robot
+        known = math.isfinite(latency)
+        t_robot = self.clock.to_robot(m.t_s, t_arrival_s, latency if known else 0.0)
+        self._fix_latency_s = t_arrival_s - t_robot if known else math.nan
         self.estimator.on_position(replace(m, t_s=t_robot), t_arrival_s)
 
     def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None:
@@ -188,7 +187,12 @@ class OnboardChain:
         return out
 
     def health(self, est: Estimate) -> ChainHealth:
-        """Diagnostics from an estimate and the clock tracker."""
+        """Diagnostics from an estimate and the clock tracker.
+
+        gps_latency_s is the last placed fix's own latency (the estimator's fixed latency plus
+        that fix's jitter above the envelope); NaN with an estimator that learns no latency,
+        whose clock offset is then the envelope itself (offset + the receiver's latency).
+        """
         latency = est.gps_latency_s
         offset = self.clock.offset_s(latency if math.isfinite(latency) else 0.0)
         try:
