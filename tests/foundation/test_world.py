@@ -151,3 +151,41 @@ def test_geodetic_fix_and_heading_conventions():
     f = w.pop_gps()[0]
     assert f.lat_deg == pytest.approx(57.0147, abs=1e-9) and f.lon_deg == pytest.approx(9.986)
     assert heading_rad_to_compass_deg(compass_deg_to_heading_rad(33.0)) == pytest.approx(33.0)
+
+
+def test_truth_v2_drift_creeps_while_moving_and_holds_at_rest():
+    sc = parse_scenario(
+        {"waypoints": [[0, 0], [10, 0]], "vehicle": {"drift_mps": [0.0, 0.02]}, "seed": 1}
+    )
+    w = World(sc)
+    w.advance(2.0)
+    assert abs(w.state.y_m) < 1e-9  # at rest: held by static friction
+    w.set_command(1.0, 0.0)
+    w.advance(4.0)
+    assert 0.02 * 1.5 < w.state.y_m < 0.02 * 2.0  # moving: the slope's creep, unseen by odometry
+    assert abs(w.odometry().v_left_base_mps - w.odometry().v_right_base_mps) < 1e-9
+
+
+def test_truth_v2_slip_patches_jitter_and_clock():
+    sc = parse_scenario(
+        {
+            "waypoints": [[0, 0], [10, 0]],
+            "vehicle": {"yaw_slip_patches": [{"x": [2.0, 5.0], "y": [-1.0, 1.0], "yaw_slip": 0.5}]},
+            "sensors": {
+                "gps_latency_s": 0.05,
+                "gps_latency_jitter_s": 0.04,
+                "gps_clock_offset_s": 3600.3,
+                "gps_clock_steps": [[3605.0, 0.8]],
+            },
+        }
+    )
+    assert sc.vehicle.yaw_slip_at(3.0, 0.0) == 0.5 and sc.vehicle.yaw_slip_at(6.0, 0.0) == 0.0
+    w = World(sc)
+    w.advance(10.0)
+    fixes = w.pop_gps()
+    arrivals = [f.t_arrival_s for f in fixes]
+    assert arrivals == sorted(arrivals)  # a serial line is FIFO
+    lags = [f.t_arrival_s - f.t_fix_s for f in fixes]
+    assert min(lags) >= 0.05 - 1e-9 and max(lags) <= 0.05 + 0.04 + 1e-9
+    assert w.robot_time(1.0) == 3601.3
+    assert abs(w.robot_time(6.0) - (3606.3 + 0.8)) < 1e-9  # stepped at robot time 3605

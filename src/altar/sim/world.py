@@ -22,6 +22,8 @@ DYNAMICS_DT_S = 0.01
 #: Antenna height the simulated receiver reports (m above the ellipsoid).
 SIM_ALTITUDE_M = 42.0
 SIM_SATELLITES = 12
+#: The slope's creep acts in full from this speed of the centre (m/s) and fades out below it.
+DRIFT_FULL_SPEED_MPS = 0.05
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,7 +141,7 @@ class World:
     def step(self) -> None:
         """One dynamics step of DYNAMICS_DT_S."""
         st = step(self.state, self._command, DYNAMICS_DT_S, self.params, self._slip)
-        dx, dy = self._drift
+        dx, dy = self.drift_mps()
         if dx or dy:
             st = replace(st, x_m=st.x_m + dx * DYNAMICS_DT_S, y_m=st.y_m + dy * DYNAMICS_DT_S)
         self.state = st
@@ -151,6 +153,14 @@ class World:
     def true_speeds(self) -> tuple[float, float]:
         """True (v m/s, ω rad/s) of the centre (v along the heading; the drift is apart)."""
         return self.state.speeds(self.params.half_track_m, self._slip)
+
+    def drift_mps(self) -> tuple[float, float]:
+        """The slope's creep now (ENU m/s): while the wheels turn; it fades out below
+        DRIFT_FULL_SPEED_MPS, as a vehicle standing on a slope is held by static friction."""
+        dx, dy = self._drift
+        v = abs(self.state.v_left_mps + self.state.v_right_mps) * 0.5
+        f = min(1.0, v / DRIFT_FULL_SPEED_MPS)
+        return dx * f, dy * f
 
     def robot_time(self, t: float) -> float:
         """The robot's clock at true (GPS) time t: offset, plus every step it has taken."""
@@ -189,7 +199,7 @@ class World:
         g = self._rng_gps.gauss
         nx, ny = (g(0.0, sigma), g(0.0, sigma)) if sigma > 0.0 else (0.0, 0.0)
         # Antenna velocity: centre velocity plus ω × lever arm; noisy like the position.
-        dx, dy = self._drift
+        dx, dy = self.drift_mps()
         vx = v * c - w * ry + dx + (g(0.0, sigma) if sigma > 0.0 else 0.0)
         vy = v * sn + w * rx + dy + (g(0.0, sigma) if sigma > 0.0 else 0.0)
         speed = math.hypot(vx, vy)
