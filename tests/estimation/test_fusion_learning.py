@@ -156,14 +156,17 @@ def test_no_suspect_with_ideal_sensors() -> None:
 
 
 @pytest.mark.parametrize(
-    ("robot", "suspect"),
+    ("sensors", "robot", "suspect"),
     [
-        ("gps_antenna_m = [-0.2, 0.3]\n", Suspect.ANTENNA_POSITION),  # antenna 30 cm off
-        ("wheel_factor = 1.56\n", Suspect.WHEEL_FACTOR),  # wheel factor 20 % off
+        ("", "gps_antenna_m = [-0.2, 0.3]\n", Suspect.ANTENNA_POSITION),  # antenna 30 cm off
+        ("", "wheel_factor = 1.56\n", Suspect.WHEEL_FACTOR),  # wheel factor 20 % off
+        ("gps_latency_s = 0.3\n", "", Suspect.CLOCK_LATENCY),  # 3 × a serial receiver's latency
     ],
 )
-def test_misconfiguration_raises_0x0a_once_and_keeps_driving(robot: str, suspect: Suspect) -> None:
-    run = _run(robot=robot)
+def test_misconfiguration_raises_0x0a_once_and_keeps_driving(
+    sensors: str, robot: str, suspect: Suspect
+) -> None:
+    run = _run(sensors, robot=robot)
     # An alert, not a stop: the route is still driven to its end, and never as 0x05.
     assert run.finished and run.stop_reason is None
     raised = [o for o in run.outputs if StopReason.CONFIG_SUSPECT in o.alerts]
@@ -173,3 +176,11 @@ def test_misconfiguration_raises_0x0a_once_and_keeps_driving(robot: str, suspect
     assert not any(StopReason.HEADING_LOST in o.alerts for o in run.outputs)
     assert run.outputs[-1].health.suspect is suspect
     assert run.outputs[-1].health.configuration_suspect
+
+
+def test_compass_miscalibration_is_suspect() -> None:
+    # A compass 25° off (a calibration gone wrong): the bias is learnt from the GPS course, and
+    # named, while the route is driven on the GPS heading.
+    run = _run(base=FIELD.replace("mag_bias_deg = 2.0", "mag_bias_deg = 25.0"))
+    assert run.finished and run.stop_reason is None
+    assert run.outputs[-1].health.suspect is Suspect.COMPASS_CALIBRATION

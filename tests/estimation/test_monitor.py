@@ -38,18 +38,20 @@ def test_good_configuration_is_never_suspect() -> None:
     assert set(_feed(m, GOOD, 60.0)) == {mon.NONE}
 
 
-def test_each_setting_needs_its_condition_held_for_5s() -> None:
+def test_each_setting_needs_its_condition_held_long_enough() -> None:
     cases = [
         (replace(GOOD, antenna_offset_m=0.3), mon.ANTENNA_POSITION),
         (replace(GOOD, speed_scale=0.83), mon.WHEEL_FACTOR),
-        (replace(GOOD, latency_s=0.45), mon.CLOCK_LATENCY),
+        (replace(GOOD, latency_s=0.3), mon.CLOCK_LATENCY),
         (replace(GOOD, bias_rad=math.radians(25.0)), mon.COMPASS_CALIBRATION),
     ]
     for learnt, code in cases:
         m = ConfigMonitor()
-        codes = _feed(m, learnt, 8.0)
+        codes = _feed(m, learnt, 12.0)
         first = codes.index(code)
-        assert 4.9 <= first * 0.05 <= 5.1, (code, first)
+        # 5 s; the speed scale 10 s (it also absorbs a wrong latency for a few seconds).
+        want = 10.0 if code == mon.WHEEL_FACTOR else 5.0
+        assert want - 0.1 <= first * 0.05 <= want + 0.1, (code, first)
         assert set(codes[:first]) == {mon.NONE}
 
 
@@ -100,8 +102,20 @@ def test_fix_times_wrong_show_as_along_track_innovation_growing_with_speed() -> 
 
 def test_the_first_suspect_is_latched_until_reset() -> None:
     m = ConfigMonitor()
-    _feed(m, replace(GOOD, speed_scale=0.83), 6.0)
+    _feed(m, replace(GOOD, speed_scale=0.83), 11.0)
     assert m.suspect == mon.WHEEL_FACTOR
-    assert set(_feed(m, replace(GOOD, t_s=6.0), 10.0)) == {mon.WHEEL_FACTOR}
+    assert set(_feed(m, replace(GOOD, t_s=11.0), 10.0)) == {mon.WHEEL_FACTOR}
     m.reset()
     assert m.suspect == mon.NONE
+
+
+def test_codes_are_the_protocol_suspects() -> None:
+    from altar.control.health import Suspect
+
+    assert [mon.NONE, mon.ANTENNA_POSITION, mon.WHEEL_FACTOR, mon.CLOCK_LATENCY] == [
+        Suspect.NONE,
+        Suspect.ANTENNA_POSITION,
+        Suspect.WHEEL_FACTOR,
+        Suspect.CLOCK_LATENCY,
+    ]
+    assert mon.COMPASS_CALIBRATION == Suspect.COMPASS_CALIBRATION

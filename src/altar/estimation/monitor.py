@@ -34,15 +34,19 @@ COMPASS_CALIBRATION = 4
 class MonitorParams:
     """Thresholds: each several times what a correct configuration shows (SI units)."""
 
-    #: A condition must hold this long (s) before its setting is suspect.
+    #: A condition must hold this long (s) before its setting is suspect; the speed scale
+    #: longer, as it also absorbs, for a few seconds, what a wrong latency does while the
+    #: vehicle speeds up (the latency is then the one to name).
     persist_s: float = 5.0
+    wheel_factor_persist_s: float = 10.0
     #: Learnt lever arm further than this from the configured one (m); 4× the tape prior.
     antenna_m: float = 0.08
     #: |learnt speed scale − 1| above this, once known to `speed_scale_sigma`.
     speed_scale: float = 0.1
     speed_scale_sigma: float = 0.02
-    #: Learnt latency above this (s), once known to `latency_sigma_s`.
-    latency_s: float = 0.3
+    #: Learnt latency above this (s), once known to `latency_sigma_s`: 2.5 × a serial RTK
+    #: receiver's 0.1 s.
+    latency_s: float = 0.25
     latency_sigma_s: float = 0.02
     #: Along-track innovation slope against speed (s) beyond which fix times are wrong.
     along_slope_s: float = 0.03
@@ -147,6 +151,7 @@ class ConfigMonitor:
                 self._since.pop(code, None)
                 continue
             since = self._since.setdefault(code, learnt.t_s)
-            if learnt.t_s - since >= p.persist_s and self.suspect == NONE:
+            persist = p.wheel_factor_persist_s if code == WHEEL_FACTOR else p.persist_s
+            if learnt.t_s - since >= persist and self.suspect == NONE:
                 self.suspect = code
         return self.suspect
