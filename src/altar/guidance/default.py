@@ -60,7 +60,7 @@ class PrecisionParams:
     #: Planning deceleration (m/s²), below the base's 2.73 m/s².
     decel_mps2: float = 2.0
     #: Final approach: v = stop_gain · distance near the end (1/s), stop within tolerance (m).
-    stop_gain_per_s: float = 3.0
+    stop_gain_per_s: float = 5.0
     stop_tolerance_m: float = 0.003
     #: The least speed of the final approach (m/s), above a side slope's creep.
     approach_floor_mps: float = 0.05
