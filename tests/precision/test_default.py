@@ -45,8 +45,10 @@ def _clean_helmsman_time(path: Path, speed_scale: float | None = None) -> float:
 
 def test_default_is_the_precision_law() -> None:
     assert resolve("default") == "precision"
-    for name in ("helmsman", "default", "default-raw", *BASELINES):
+    for name in ("helmsman", "default", *BASELINES):
         assert make_controller(name).name
+    with pytest.raises(ValueError, match='estimator = "passthrough"'):
+        make_controller("default-raw")
 
 
 @pytest.mark.parametrize("path", FIELD_PUBLIC + FIELD_EXTRA, ids=lambda p: p.stem)
@@ -90,7 +92,7 @@ def test_no_worse_than_the_helmsman_on_ideal_sensors(name: str) -> None:
 
 
 def test_estimator_buys_precision() -> None:
-    raw = _metrics(ROOT / "scenarios" / "seed-route-field.toml", "default-raw")
+    raw = _metrics(ROOT / "scenarios" / "seed-route-field.toml", "default", "passthrough")
     fused = _metrics(ROOT / "scenarios" / "seed-route-field.toml", "default")
     assert fused["max_xte_m"] * 5 < raw["max_xte_m"]
 

@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--estimator",
         choices=("fusion", "passthrough"),
-        help="pose estimator (default: the controller's own — helmsman and *-raw: passthrough, "
+        help="pose estimator (default: the controller's own — helmsman: passthrough, "
         "the others: fusion)",
     )
     p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")

@@ -2,8 +2,9 @@
 
 `passthrough` is the worksheets' chain (antenna position and raw compass heading as they come);
 `fusion` is the EKF of fusion.py with the configured antenna lever arm. The worksheets' helmsman
-keeps its own chain; every other law gets the fusion estimate, and a name ending in `-raw`
-(e.g. `default-raw`) runs that law on the pass-through measurements instead.
+keeps its own chain; every other law gets the fusion estimate. The robot's configuration
+(`[robot] estimator` in a scenario, `[controller] estimator` in robot.toml) picks either for any
+law; it replaced the `-raw` name suffix of earlier versions.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from altar.vehicle.params import VehicleParams
 ESTIMATORS = ("fusion", "passthrough")
 #: Controllers whose published chain is the pass-through (the worksheets' own).
 PASSTHROUGH_CONTROLLERS = frozenset({"helmsman"})
-RAW_SUFFIX = "-raw"
 
 EstimatorFactory = Callable[[VehicleParams], Estimator]
 
@@ -36,7 +36,7 @@ def make_estimator(
 
 def estimator_for_controller(controller: str) -> str:
     """The estimator a controller name runs on by default."""
-    if controller.endswith(RAW_SUFFIX) or controller in PASSTHROUGH_CONTROLLERS:
+    if controller in PASSTHROUGH_CONTROLLERS:
         return "passthrough"
     return "fusion"
 

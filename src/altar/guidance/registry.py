@@ -30,9 +30,10 @@ _FACTORIES: dict[str, ControllerFactory] = {
     "stanley": lambda v: Stanley(StanleyParams.for_vehicle(v)),
     "rpp": lambda v: RegulatedPurePursuit(RppParams.for_vehicle(v)),
 }
-#: Aliases: `default` is the project's best law; `default-raw` is the same law, which the
-#: simulator feeds the pass-through (raw) measurements (estimation/select.py).
-_ALIASES: dict[str, str] = {"default": "precision", "default-raw": "precision"}
+#: Aliases: `default` is the project's best law.
+_ALIASES: dict[str, str] = {"default": "precision"}
+#: Names ending so selected the pass-through estimator in earlier versions.
+_RETIRED_SUFFIX = "-raw"
 
 
 def register(name: str, factory: ControllerFactory) -> None:
@@ -53,6 +54,12 @@ def make_controller(name: str, params: VehicleParams = ROBUROC4) -> Controller:
     """A fresh controller by name for the configured vehicle (default: the RobuROC4); unknown
     names raise ValueError listing the known ones."""
     factory = _FACTORIES.get(resolve(name))
+    if factory is None and name.endswith(_RETIRED_SUFFIX):
+        base = name.removesuffix(_RETIRED_SUFFIX)
+        raise ValueError(
+            f"controller {name!r}: the {_RETIRED_SUFFIX!r} suffix is gone; use {base!r} with "
+            'estimator = "passthrough" ([robot] in a scenario, [controller] in robot.toml)'
+        )
     if factory is None:
         raise ValueError(
             f"unknown controller {name!r} (known: {', '.join(available_controllers())})"
