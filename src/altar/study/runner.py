@@ -12,7 +12,7 @@ import os
 import sys
 import tomllib
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -188,17 +188,15 @@ def _run_processes(tasks: Sequence[Task], jobs: int, tick: Progress) -> list[dic
         index: dict[Future[dict[str, Any]], int] = {
             pool.submit(run_task, t): i for i, t in enumerate(tasks)
         }
-        pending = set(index)
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_EXCEPTION)
-                for f in done:
-                    i = index[f]
-                    e = f.exception()
-                    if e is not None:
-                        raise StudyError(_task_failed(tasks[i], e))
-                    results[i] = f.result()
-                    tick()
+            # As each run completes (not all at the end), so the progress bar moves.
+            for f in as_completed(index):
+                i = index[f]
+                e = f.exception()
+                if e is not None:
+                    raise StudyError(_task_failed(tasks[i], e))
+                results[i] = f.result()
+                tick()
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             raise
