@@ -383,15 +383,22 @@ class PrecisionGuidance:
         x, y, th = estimate.x_m, estimate.y_m, estimate.heading_rad
         v_now = max(0.0, estimate.v_mps)
         pt, e = self._locate(x, y)
-        if (
-            abs(e) > p.replan_offset_m
-            or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
-        ) and t_s - self._replanned_t >= p.replan_interval_s:
-            # Far off the path (pushed, a skid the corner was not planned for, a route changed):
-            # a new join from here; in the turn onto the next segment, onto that segment.
-            if self._on_out() and route.next_segment is not None:
+        off = abs(e) > p.replan_offset_m
+        if self._on_out():
+            # In the turn onto the next segment, only a real offset counts (a skid the corner
+            # was not planned for): hand over and join that segment from where the vehicle is.
+            # The chain steps again at once on the next segment, so this command is not driven.
+            if (
+                off
+                and route.next_segment is not None
+                and t_s - self._replanned_t >= p.replan_interval_s
+            ):
                 self._join_next = True
                 return Command(0.0, 0.0, NO_DIAGNOSTICS, advance=True)
+        elif (
+            off or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
+        ) and t_s - self._replanned_t >= p.replan_interval_s:
+            # Far off the path (pushed, a route changed under it): a new join from here.
             self._plan_join(t_s, estimate, seg, route)
             pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]
