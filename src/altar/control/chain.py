@@ -195,10 +195,7 @@ class OnboardChain:
         """
         latency = est.gps_latency_s
         offset = self.clock.offset_s(latency if math.isfinite(latency) else 0.0)
-        try:
-            suspect = Suspect(est.config_suspect)
-        except ValueError:
-            suspect = Suspect.NONE
+        suspect = Suspect(est.config_suspect)  # the monitor's codes are the enum's
         return ChainHealth(
             gps_latency_s=self._fix_latency_s,
             clock_offset_s=offset,

@@ -8,17 +8,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
+from altar.estimation.monitor import Suspect
 
-class Suspect(IntEnum):
-    """Diagnostics `suspect` (protocol.md, version 1.1)."""
-
-    NONE = 0
-    ANTENNA_POSITION = 1
-    WHEEL_FACTOR = 2
-    CLOCK_LATENCY = 3
-    COMPASS_CALIBRATION = 4
+__all__ = ["ChainHealth", "Suspect"]
 
 
 @dataclass(frozen=True, slots=True)

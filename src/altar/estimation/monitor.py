@@ -13,8 +13,7 @@ The first suspect found is kept (latched) until reset: the operator must see it,
 - Compass calibration: the compass is refused most of the time while moving with good GPS (a
   heading-dependent error the bias cannot follow), or its learnt bias is implausibly large.
 
-Codes are the protocol's (protocol.md v1.1; control.health.Suspect): 0 none, 1 antenna position,
-2 wheel factor, 3 clock/latency, 4 compass calibration.
+Codes are the protocol's Diagnostics `suspect` (protocol.md v1.1), the `Suspect` enum below.
 """
 
 from __future__ import annotations
@@ -22,12 +21,17 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from enum import IntEnum
 
-NONE = 0
-ANTENNA_POSITION = 1
-WHEEL_FACTOR = 2
-CLOCK_LATENCY = 3
-COMPASS_CALIBRATION = 4
+
+class Suspect(IntEnum):
+    """Diagnostics `suspect` (protocol.md, version 1.1): the setting the chain suspects."""
+
+    NONE = 0
+    ANTENNA_POSITION = 1
+    WHEEL_FACTOR = 2
+    CLOCK_LATENCY = 3
+    COMPASS_CALIBRATION = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,7 +90,7 @@ class ConfigMonitor:
         self.reset()
 
     def reset(self) -> None:
-        self.suspect = NONE
+        self.suspect = Suspect.NONE
         self._since: dict[int, float] = {}
         # (t, speed m/s, along-track position innovation m) of moving GPS updates.
         self._along: deque[tuple[float, float, float]] = deque()
@@ -124,9 +128,9 @@ class ConfigMonitor:
         cov = sum((v - sv) * (e - se) for _, v, e in self._along) / n
         return cov / var
 
-    def evaluate(self, learnt: Learnt) -> int:
+    def evaluate(self, learnt: Learnt) -> Suspect:
         """Update the persistence timers; returns the latched code."""
-        if self.suspect != NONE:
+        if self.suspect != Suspect.NONE:
             return self.suspect
         p = self.params
         refused = [r for _, r in self._compass]
@@ -136,14 +140,15 @@ class ConfigMonitor:
             and sum(refused) > p.compass_refused * len(refused)
         )
         conditions = {
-            ANTENNA_POSITION: learnt.lever_arm_learnt and learnt.antenna_offset_m > p.antenna_m,
-            WHEEL_FACTOR: learnt.speed_scale_sigma < p.speed_scale_sigma
+            Suspect.ANTENNA_POSITION: learnt.lever_arm_learnt
+            and learnt.antenna_offset_m > p.antenna_m,
+            Suspect.WHEEL_FACTOR: learnt.speed_scale_sigma < p.speed_scale_sigma
             and abs(learnt.speed_scale - 1.0) > p.speed_scale,
-            CLOCK_LATENCY: (
+            Suspect.CLOCK_LATENCY: (
                 learnt.latency_sigma_s < p.latency_sigma_s and learnt.latency_s > p.latency_s
             )
             or (learnt.latency_at_bound and abs(self.along_slope_s()) > p.along_slope_s),
-            COMPASS_CALIBRATION: compass_bad
+            Suspect.COMPASS_CALIBRATION: compass_bad
             or (learnt.bias_sigma_rad < p.bias_sigma_rad and abs(learnt.bias_rad) > p.bias_rad),
         }
         for code, holds in conditions.items():
@@ -151,7 +156,7 @@ class ConfigMonitor:
                 self._since.pop(code, None)
                 continue
             since = self._since.setdefault(code, learnt.t_s)
-            persist = p.wheel_factor_persist_s if code == WHEEL_FACTOR else p.persist_s
-            if learnt.t_s - since >= persist and self.suspect == NONE:
+            persist = p.wheel_factor_persist_s if code == Suspect.WHEEL_FACTOR else p.persist_s
+            if learnt.t_s - since >= persist and self.suspect == Suspect.NONE:
                 self.suspect = code
         return self.suspect

@@ -4,7 +4,7 @@ What it adds to the worksheets' helmsman, each for a cause 8.3 and 5.5 name:
 - Corner planning: at every waypoint a curvature-continuous turn (planning/corner.py) that leaves
   the line at the last moment the vehicle can still join the next one without overshoot; the
   controller moves the planner on itself (Command.advance) at the middle of the turn.
-- A speed profile: before a turn the speed falls, at 90 % of the deceleration the base can do, to
+- A speed profile: before a turn the speed falls, at 73 % of the deceleration the base can do, to
   the turn's speed; to the last waypoint it falls on the same profile, ending in a short linear
   approach so the stop lands within millimetres.
 - Tracking: line-of-sight steering to the path (the aim point a speed-scaled distance ahead) plus
@@ -17,7 +17,7 @@ What it adds to the worksheets' helmsman, each for a cause 8.3 and 5.5 name:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
@@ -78,9 +78,14 @@ class PrecisionParams:
 
     @classmethod
     def for_vehicle(cls, vehicle: VehicleParams) -> PrecisionParams:
-        """The law's defaults with the configured vehicle's limits."""
+        """The law's defaults with the configured vehicle's limits; the planning decelerations
+        keep their margin below the vehicle's own (the RobuROC4's 2.73 m/s² gives 2.0)."""
+        d = cls()
+        brake = vehicle.wheel_decel_mps2 / ROBUROC4.wheel_decel_mps2
         return cls(
             limits=CornerLimits.for_vehicle(vehicle),
+            join=replace(d.join, decel_mps2=d.join.decel_mps2 * brake),
+            decel_mps2=d.decel_mps2 * brake,
             max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
         )
 

@@ -11,9 +11,10 @@ From the vehicle's pose the planner builds a path that ends ON the line and tang
 Each turn is clothoid – arc – clothoid (planning/corner.py's shape), with its curvature within
 what the wheel pairs and the yaw-rate cap allow at the join speed and its curvature rate within
 the yaw acceleration, so the path is drivable and the tracker only ever sees small errors. Among
-the intercept angles and both turning senses, the shortest path that approaches the line from
-one side (no crossing: no overshoot) and joins it before `max_end_m` wins. Turns are forward
-only, so there is no reversal and no pivot (r.3).
+the intercept angles, both turning senses and a few join speeds, the quickest path that joins
+before `max_end_m` and approaches the line from one side (no crossing that would count as
+acquisition: no overshoot) wins. Turns are forward only, so there is no reversal and no pivot
+(r.3).
 """
 
 from __future__ import annotations
@@ -65,8 +66,6 @@ class JoinParams:
     #: Once the path comes this close to the line heading along it, it must stay this close
     #: (m): inside the r.1 band with a margin for tracking.
     band_m: float = 0.03
-    #: Straight distance planned before turning when starting from standstill (m).
-    start_lead_m: float = 0.0
     #: Deceleration planned on the lead-in (m/s²).
     decel_mps2: float = 2.0
     #: Sampling step (m).
@@ -76,7 +75,6 @@ class JoinParams:
 @dataclass(frozen=True, slots=True)
 class _Candidate:
     length_m: float
-    end_along_m: float
     turn1: float
     straight_m: float
     turn2: float
@@ -160,7 +158,7 @@ def _search(
                 hs = [*lead_h, *t1[2], *t2[2]]
                 bad = _excursion(ws, hs, band_m)
                 end = u_l + t1[0][-1] + d * math.cos(phi_i) + t2[0][-1]
-                cand = _Candidate(lead_m + t1[3] + d + t2[3], end, turn1, d, -phi_i)
+                cand = _Candidate(lead_m + t1[3] + d + t2[3], turn1, d, -phi_i)
                 late = 0 if end <= max_end_m else 1
                 key = (late, 1 if bad > 0.0 else 0, bad if bad > 0.0 else cand.length_m)
                 ranked.append((key, cand))
@@ -170,11 +168,8 @@ def _search(
 
 
 def _lead_m(v_mps: float, v_j: float, p: JoinParams) -> float:
-    """Straight lead-in: to slow down to the join speed, or, starting slower, the distance in
-    which the base cannot turn yet (the inner pair keeps its least speed; the wheels lag)."""
-    if v_mps > v_j:
-        return (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2)
-    return p.start_lead_m * (1.0 - v_mps / v_j)
+    """Straight lead-in that slows a faster vehicle down to the join speed (m)."""
+    return max(0.0, (v_mps * v_mps - v_j * v_j) / (2.0 * p.decel_mps2))
 
 
 def needs_join(lateral_m: float, heading_error_rad: float, p: JoinParams) -> bool:
@@ -318,8 +313,8 @@ def _sample(
             ys.append(y)
             hs.append(h)
             ks.append(k_at((i + 1) * ds) * f * sign)
-    # Equal spacing for the sampled piece: resample at the mean step (spacings differ only by
-    # the pieces' rounding, well under a millimetre).
+    # CornerPiece assumes equal spacing: report the mean one (the pieces' own steps differ
+    # from it only by their rounding to whole samples, well under a millimetre).
     total = 0.0
     for i in range(1, len(xs)):
         total += math.hypot(xs[i] - xs[i - 1], ys[i] - ys[i - 1])

@@ -18,7 +18,6 @@ from altar.estimation.measurements import (
     OdometryMeasurement,
     PositionMeasurement,
 )
-from altar.estimation.passthrough import PassthroughEstimator
 from altar.geo import compass_deg_to_heading_rad
 from altar.guidance.registry import make_controller
 from altar.planning.route import Route, RouteParams
@@ -51,15 +50,9 @@ class SimResult:
     aims: list[AimSample] = field(default_factory=list)
     route_finished_s: float | None = None
     stop_reason: StopReason | None = None
-    #: The duration limit ended the run (the route was not finished and stood still by then).
-    duration_limited: bool = False
 
 
 EstimatorFactory = Callable[[VehicleParams], Estimator]
-
-
-def _passthrough(p: VehicleParams) -> Estimator:
-    return PassthroughEstimator(p.half_track_m)
 
 
 def simulate(
@@ -160,7 +153,6 @@ def simulate(
             else:
                 still_since = None
         if t >= limit - 1e-9:
-            result.duration_limited = not (ended and still_since is not None)
             break
         world.step()
         step_no += 1

@@ -276,14 +276,19 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise r.fail("seed", f"must be an integer, got {seed!r}")
     start_segment = top.get("start_segment", 0)
+    # Counted as the route and the metrics count them: waypoints closer than 0.1 m merged.
+    from altar.sim.metrics import merged_waypoints
+
+    segments = len(merged_waypoints(waypoints)) - 1
     if (
         isinstance(start_segment, bool)
         or not isinstance(start_segment, int)
-        or not 0 <= start_segment < len(waypoints) - 1
+        or not 0 <= start_segment < max(1, segments)
     ):
         raise r.fail(
             "start_segment",
-            f"must be a segment index in [0, {len(waypoints) - 2}], got {start_segment!r}",
+            f"must be a segment index in [0, {max(0, segments - 1)}] (waypoints closer than "
+            f"0.1 m are merged), got {start_segment!r}",
         )
 
     return Scenario(
