@@ -5,7 +5,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 # The pure core: type-checked with mypy --strict.
 CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src/altar/control \
-        src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure
+        src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure \
+        src/altar/mission
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
 

@@ -7,6 +7,10 @@ and the mission checks (distance from the origin, geofence, list capacity).
 
 Time: status periods and staleness run on the robot's clock (`clock`, seconds; `time_scale` robot
 seconds per wall second tells how long to sleep); the slow-client timer counts wall seconds.
+
+The control rule, link-loss times, arming and subscription due times live in the sans-IO
+`altar.mission.session.MissionSession` (shared with the MAVLink endpoint when the runtime gives
+one); this module only moves bytes and applies the contract's wire checks.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
+from altar.mission.session import MissionSession
 from altar.protocol import (
     Abort,
     AbortResponse,
@@ -161,13 +166,6 @@ class RobotInterface(Protocol):
 
 
 @dataclass(slots=True)
-class _Subscription:
-    period_ticks: int
-    next_due: int
-    first: bool = True
-
-
-@dataclass(slots=True)
 class ConnectionStats:
     """Per-connection counters (application bytes; one write is one TCP segment with NODELAY)."""
 
@@ -184,13 +182,9 @@ class _Connection(asyncio.Protocol):
         self.server = server
         self.decoder = RequestDecoder()
         self.transport: asyncio.Transport | None = None
-        self.subs: dict[SensorId, _Subscription] = {}
-        self.origin_tick = 0
         self.full_since: float | None = None  # wall time the write buffer went over its limit
         self.closing = False
         self.stats = ConnectionStats("?")
-        #: Wall time (monotonic s) of the last bytes from this client: the link-loss watchdog.
-        self.last_heard_wall = time.monotonic()
 
     # -- asyncio callbacks
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
@@ -212,18 +206,17 @@ class _Connection(asyncio.Protocol):
         transport.set_write_buffer_limits(high=self.server.buffer_limit_bytes)
         peer = transport.get_extra_info("peername")
         self.stats = ConnectionStats(f"{peer[0]}:{peer[1]}" if peer else "?")
-        self.origin_tick = self.server.current_tick + 1
         self.server._connections.append(self)
+        self.server.session.join(self, self.server.current_tick, self.server.wall())
 
     def connection_lost(self, exc: Exception | None) -> None:
         self.closing = True
-        self.subs.clear()
         self.server._forget(self)
 
     def pause_writing(self) -> None:
         # The client stopped reading: stop reading its requests too, so the responses we owe it
         # stay bounded, and start the wall-clock timer that drops it.
-        self.full_since = time.monotonic()
+        self.full_since = self.server.wall()
         if self.transport is not None:
             self.transport.pause_reading()
 
@@ -235,7 +228,8 @@ class _Connection(asyncio.Protocol):
     def data_received(self, data: bytes) -> None:
         if self.closing:
             return
-        self.last_heard_wall = self.server.last_heard_any_wall = time.monotonic()
+        # Any bytes feed the link-loss watchdog (wall time).
+        self.server.session.heard(self, self.server.wall())
         self.stats.bytes_in += len(data)
         self.decoder.feed(data)
         out = bytearray()
@@ -267,7 +261,6 @@ class _Connection(asyncio.Protocol):
 
     def close(self) -> None:
         self.closing = True
-        self.subs.clear()
         if self.transport is not None:
             self.transport.close()
         self.server._forget(self)
@@ -289,6 +282,8 @@ class MccServer:
         send_buffer_bytes: int | None = None,
         ssl: ssl.SSLContext | None = None,
         allowed_clients: frozenset[str] | None = None,
+        session: MissionSession | None = None,
+        wall: Callable[[], float] = time.monotonic,
     ) -> None:
         if not (time_scale > 0.0 and math.isfinite(time_scale)):
             raise ValueError(f"time_scale must be positive and finite, got {time_scale!r}")
@@ -315,11 +310,10 @@ class MccServer:
         self.refused_clients = 0
         self.current_tick = 0
         self._connections: list[_Connection] = []
-        self._controller: _Connection | None = None
-        self._departed_controller_wall: float | None = None
-        #: Wall time of the last bytes from any client (after the controller left, any live MCC
-        #: keeps Mission Control present for the link-loss watchdog).
-        self.last_heard_any_wall = time.monotonic()
+        #: The control rule and the schedules; shared with the MAVLink endpoint if given.
+        self.session = session if session is not None else MissionSession()
+        #: Wall clock (monotonic s): link loss and slow clients count wall seconds.
+        self.wall = wall
         self._server: asyncio.Server | None = None
         self._ticker: asyncio.Task[None] | None = None
         self._t0 = 0.0
@@ -391,27 +385,19 @@ class MccServer:
         if conn in self._connections:
             self._connections.remove(conn)
             self.closed_stats.append(conn.stats)
-        if self._controller is conn:
-            self._controller = None
-            # A controlling MCC that disconnects is as lost as a silent one: the link-loss
-            # watchdog keeps counting from its last packet until another client takes control.
-            self._departed_controller_wall = conn.last_heard_wall
+        # A controlling MCC that disconnects is as lost as a silent one (the session keeps
+        # counting from its last packet until another client takes control).
+        self.session.leave(conn)
 
     def controller_silent_s(self) -> float | None:
         """Wall seconds since Mission Control was last heard: the client holding control; after
         it disconnected (and until another takes control), any client. None: no MCC has taken
         control. The robot's link-loss failsafe reads it."""
-        if self._controller is not None:
-            return time.monotonic() - self._controller.last_heard_wall
-        if self._departed_controller_wall is not None:
-            last = max(self._departed_controller_wall, self.last_heard_any_wall)
-            return time.monotonic() - last
-        return None
+        return self.session.controller_silent_s(self.wall())
 
     def release_control(self) -> None:
         """Free control for the next commanding client (a lost MCC no longer holds it)."""
-        self._controller = None
-        self._departed_controller_wall = None
+        self.session.release_control()
 
     def broadcast_error(self, code: SystemErrorCode) -> None:
         """Send a system error to every connected client (even one whose buffer is full)."""
@@ -421,14 +407,12 @@ class MccServer:
 
     # -- requests
     def _refused_for_control(self, conn: _Connection) -> bool:
-        return self._controller is not None and self._controller is not conn
+        return not self.session.may_command(conn)
 
     def _take_control(self, conn: _Connection, outcome: Outcome) -> None:
         # Control is taken by the first *accepted* commanding request: a rejected one changes
         # nothing.
-        if outcome.accepted and self._controller is None:
-            self._controller = conn
-            self._departed_controller_wall = None
+        self.session.commanded(conn, outcome.accepted)
 
     def _handle(self, conn: _Connection, req: Request) -> Response:
         self.robot.heard_from_mcc()
@@ -440,19 +424,20 @@ class MccServer:
             ):
                 code = ResponseCode.OUT_OF_RANGE
             if code == ResponseCode.ACCEPTED:
-                conn.subs[SensorId(req.sensor_id)] = _Subscription(
-                    req.period_ticks, self.current_tick + 1
+                self.session.subscribe(
+                    conn, SensorId(req.sensor_id), req.period_ticks, self.current_tick
                 )
             return SubscribeResponse(h, code)
         if isinstance(req, Cancel):
             code = _sensor_check(req.sensor_id)
             if code == ResponseCode.ACCEPTED:
-                conn.subs.pop(SensorId(req.sensor_id), None)
+                self.session.cancel(conn, SensorId(req.sensor_id))
             return CancelResponse(h, code)
         if isinstance(req, GetMode):
             return GetModeResponse(h, int(self.robot.mode()), ResponseCode.ACCEPTED)
         if isinstance(req, Abort):
             self.robot.abort()
+            self.session.disarm()
             return AbortResponse(h, ResponseCode.ACCEPTED)
         if isinstance(req, GetWaypoints):
             return _waypoints_response(h, req, self.robot.waypoints())
@@ -479,6 +464,9 @@ class MccServer:
             return Outcome(ResponseCode.OUT_OF_RANGE, f"mode {req.mode} is not 1–3")
         outcome = self.robot.set_mode(Mode(req.mode))
         self._take_control(conn, outcome)
+        if outcome.accepted:
+            # Set mode arms implicitly: MAVLink's arming rule changes nothing of protocol v1.
+            self.session.arm()
         return outcome
 
     def _drive(self, conn: _Connection, req: SetDifferential) -> Outcome:
@@ -523,32 +511,28 @@ class MccServer:
                 print(f"altar server: status tick failed: {exc!r}")
 
     def _send_due(self, tick: int, now: float) -> None:
-        wall = time.monotonic()
+        wall = self.wall()
         cache: dict[SensorId, tuple[bytes, bytes] | None] = {}
+        session = self.session
         for conn in list(self._connections):
             if conn.full_since is not None and wall - conn.full_since >= self.drop_after_s:
                 self._drop(conn)
                 continue
-            if not conn.subs:
+            due = session.due(conn, tick, self._max_burst)
+            if not due:
                 continue
             parts: list[bytes] = []
             count = 0
-            for sensor, sub in conn.subs.items():
-                if tick < sub.next_due:
-                    continue
-                if sub.first:
-                    n = 1
-                    sub.first = False
-                else:
-                    n = min((tick - sub.next_due) // sub.period_ticks + 1, self._max_burst)
-                p = sub.period_ticks
-                sub.next_due = conn.origin_tick + ((tick - conn.origin_tick) // p + 1) * p
+            holds = session.holds_control(conn)
+            for key, n in due:
+                assert isinstance(key, SensorId)  # this server subscribes sensors only
+                sensor = key
                 if sensor not in cache:
                     cache[sensor] = self._encode_latest(sensor, now)
                 encoded = cache[sensor]
                 if encoded is None:
                     continue
-                data = encoded[1] if self._controller is conn else encoded[0]
+                data = encoded[1] if holds else encoded[0]
                 parts.extend([data] * n)
                 count += n
             if parts:

@@ -27,6 +27,7 @@ from altar.estimation.calibration import (
 from altar.estimation.estimator import Estimator
 from altar.estimation.passthrough import PassthroughEstimator
 from altar.guidance.registry import make_controller
+from altar.mission.session import MissionSession
 from altar.runtime.clock import Clock
 from altar.runtime.controller_node import ControllerConfig, ControllerNode
 from altar.runtime.planner_node import PlannerConfig, WaypointPlannerNode
@@ -142,6 +143,8 @@ class Runtime:
             config.control,
         )
         self.robot = OnboardRobot(self.topics, self.planner, self.controller)
+        #: One control rule for every ground station (the MCC server and the MAVLink endpoint).
+        self.session = MissionSession(config.link_timeout_s)
         self.server: MccServer | None = None
         self.before_control: Callable[[float], None] | None = None
         self.ticks = 0
@@ -178,6 +181,8 @@ class Runtime:
             clock=self.clock.now,
             time_scale=self.clock.time_scale,
             ssl=ssl_context,
+            session=self.session,
+            wall=self.wall,
         )
         await self.server.start()
         return self.server
@@ -186,13 +191,9 @@ class Runtime:
         """The link-loss failsafe: the controlling MCC silent (or gone) for link_timeout_s of
         wall time is lost; control is released to the next client and, in auto, the robot
         holds (or finishes the route). In manual the 0.5 s dead-man has already stopped it."""
-        server = self.server
-        if server is None:
+        silent = self.session.check_link(self.wall())
+        if silent is None:
             return
-        silent = server.controller_silent_s()
-        if silent is None or silent <= self.config.link_timeout_s:
-            return
-        server.release_control()
         log.warning("MCC link lost: no packet for %.1f s; control released", silent)
         if self.controller.mode == MODE_AUTO:
             self.controller.link_lost(finish_route=self.config.link_loss == "continue")
