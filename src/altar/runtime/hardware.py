@@ -130,6 +130,7 @@ async def _run(config: RobotConfig) -> int:
             await task
         if runtime.server is not None:
             await runtime.server.close()
+        await runtime.close_mavlink()
         await base.stop()
         await gps.stop()
         await compass.stop()

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
 from altar.control.failsafe import FailsafeParams
@@ -27,6 +28,7 @@ from altar.estimation.calibration import (
 from altar.estimation.estimator import Estimator
 from altar.estimation.passthrough import PassthroughEstimator
 from altar.guidance.registry import make_controller
+from altar.mavlink.config import MavlinkConfig
 from altar.mission.session import MissionSession
 from altar.runtime.clock import Clock
 from altar.runtime.controller_node import ControllerConfig, ControllerNode
@@ -79,6 +81,8 @@ class RuntimeConfig:
     #: "hold" stops the robot, "continue" finishes the route and then stops.
     link_timeout_s: float = 5.0
     link_loss: str = "hold"
+    #: The MAVLink 2 endpoint (docs/mavlink.md); None or no URLs: none.
+    mavlink: MavlinkConfig | None = None
 
     def __post_init__(self) -> None:
         if self.link_loss not in ("hold", "continue"):
@@ -146,6 +150,7 @@ class Runtime:
         #: One control rule for every ground station (the MCC server and the MAVLink endpoint).
         self.session = MissionSession(config.link_timeout_s)
         self.server: MccServer | None = None
+        self.mavlink: Any = None  # altar.mavlink.endpoint.MavlinkEndpoint once started
         self.before_control: Callable[[float], None] | None = None
         self.ticks = 0
         self._stop = asyncio.Event()
@@ -165,6 +170,10 @@ class Runtime:
 
         c = self.config
         require_tls_for(c.listen_host, c.tls_dir, c.insecure)
+        if c.mavlink is not None:
+            from altar.mavlink.config import require_signing_for
+
+            require_signing_for(c.mavlink, c.insecure)
 
     async def start_server(self) -> MccServer:
         c = self.config
@@ -185,7 +194,42 @@ class Runtime:
             wall=self.wall,
         )
         await self.server.start()
+        await self.start_mavlink()
         return self.server
+
+    async def start_mavlink(self) -> None:
+        """The MAVLink endpoint on the same session as the MCC server (if configured)."""
+        m = self.config.mavlink
+        if m is None or not m.urls or self.mavlink is not None:
+            return
+        from altar.mavlink.endpoint import MavlinkEndpoint
+        from altar.mavlink.onboard import OnboardMavRobot, error_name, onboard_params
+        from altar.mavlink.protocol_version import ProtocolVersionMessage
+        from altar.mavlink.vehicle import MavlinkVehicle
+
+        robot = OnboardMavRobot(self)
+        v = self.config.vehicle
+        vehicle = MavlinkVehicle(
+            robot,
+            self.session,
+            params=onboard_params(self),
+            sysid=m.sysid,
+            max_linear_mps=v.max_wheel_speed_mps,
+            max_angular_radps=v.measured_max_yaw_rate_radps,
+            on_protocol_version=ProtocolVersionMessage,
+        )
+        endpoint = MavlinkEndpoint(
+            vehicle, m, clock=self.clock.now, time_scale=self.clock.time_scale, wall=self.wall
+        )
+        await endpoint.start()
+        robot.on_system_error(lambda code: endpoint.send_system_error(code, error_name(code)))
+        self.mavlink = endpoint
+        log.info("MAVLink endpoint on %s", ", ".join(str(u) for u in m.urls))
+
+    async def close_mavlink(self) -> None:
+        if self.mavlink is not None:
+            await self.mavlink.close()
+            self.mavlink = None
 
     def _watch_link(self) -> None:
         """The link-loss failsafe: the controlling MCC silent (or gone) for link_timeout_s of

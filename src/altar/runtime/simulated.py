@@ -20,6 +20,7 @@ from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
 from altar.drivers.robubox import RobuboxConfig, RobuboxDriver
 from altar.estimation.calibration import CompassCalibration
+from altar.mavlink.config import MavlinkConfig
 from altar.runtime.clock import ScaledClock
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
@@ -73,6 +74,8 @@ class SimulatedRobotOptions:
     link_loss: str = "hold"
     battery_low_pct: int = 20
     battery_low_hold: bool = False
+    #: The MAVLink endpoint (`--mavlink URL`); None: none.
+    mavlink: MavlinkConfig | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -124,6 +127,7 @@ class SimulatedRobot:
                 battery_low_pct=options.battery_low_pct,
                 battery_low_hold=options.battery_low_hold,
             ),
+            mavlink=options.mavlink,
         )
         self.runtime = Runtime(
             self.config,
@@ -256,6 +260,7 @@ class SimulatedRobot:
             self._task = None
         if self.runtime.server is not None:
             await self.runtime.server.close()
+        await self.runtime.close_mavlink()
         if self.base_driver is not None:
             await self.base_driver.stop()
         await self.gps_driver.stop()
