@@ -189,6 +189,7 @@ class MavlinkVehicle:
         self._last_cursor: int | None = None
         self._last_current: int | None = None
         self.manual_ignored = 0
+        self._text_id = 0
         self.ignored_messages = 0
 
     # --- links ----------------------------------------------------------------------------
@@ -310,7 +311,10 @@ class MavlinkVehicle:
     def system_error(self, code: int, name: str) -> list[Send]:
         """A system error or alert, by name, to every link."""
         severity = mav.MAV_SEVERITY_CRITICAL if code == 0x08 else mav.MAV_SEVERITY_WARNING
-        return self._broadcast(_statustext(severity, f"ALTAR 0x{code:02X} {name}"))
+        out: list[Send] = []
+        for msg in self._statustexts(severity, f"ALTAR 0x{code:02X} {name}"):
+            out += self._broadcast(msg)
+        return out
 
     def _broadcast(self, msg: Any) -> list[Send]:
         return [Send(link, msg) for link in self._links]
@@ -493,8 +497,20 @@ class MavlinkVehicle:
     def _ack(self, gcs: GcsKey, command: int, result: int) -> Send:
         return Send(gcs[3], mav.MAVLink_command_ack_message(command, result, 0, 0, gcs[1], gcs[2]))
 
-    def _refuse_text(self, gcs: GcsKey, text: str) -> Send:
-        return Send(gcs[3], _statustext(mav.MAV_SEVERITY_WARNING, text))
+    def _refuse_text(self, gcs: GcsKey, text: str) -> list[Send]:
+        return [Send(gcs[3], m) for m in self._statustexts(mav.MAV_SEVERITY_WARNING, text)]
+
+    def _statustexts(self, severity: int, text: str) -> list[Any]:
+        """STATUSTEXT holds 50 characters: a longer text goes in chunks of one id (MAVLink 2)."""
+        data = text.encode("ascii", "replace")
+        if len(data) <= 50:
+            return [mav.MAVLink_statustext_message(severity, data)]
+        self._text_id = self._text_id % 65535 + 1
+        chunks = [data[i : i + 50] for i in range(0, len(data), 50)]
+        return [
+            mav.MAVLink_statustext_message(severity, c, self._text_id, n)
+            for n, c in enumerate(chunks)
+        ]
 
     def _command(self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float) -> list[Send]:
         cmd = int(msg.command)
@@ -543,7 +559,7 @@ class MavlinkVehicle:
         elif cmd == mav.MAV_CMD_DO_CHANGE_SPEED:
             why = "speed is set by the SPEED_SCALE parameter"
         if why:
-            out.append(self._refuse_text(gcs, why))
+            out += self._refuse_text(gcs, why)
         out.insert(0, self._ack(gcs, cmd, result))
         return out
 
@@ -668,7 +684,7 @@ class MavlinkVehicle:
             result, why = self._set_rover_mode(gcs, int(msg.custom_mode))
         out = [self._ack(gcs, mav.MAV_CMD_DO_SET_MODE, result)]
         if why:
-            out.append(self._refuse_text(gcs, why))
+            out += self._refuse_text(gcs, why)
         return out
 
     # --- parameters -----------------------------------------------------------------------
@@ -705,7 +721,7 @@ class MavlinkVehicle:
         name = _text(msg.param_id)
         index = self.params.index(name)
         if index is None:
-            return [self._refuse_text(gcs, f"unknown parameter {name!r}")]
+            return self._refuse_text(gcs, f"unknown parameter {name!r}")
         why = self._commanding(gcs)
         if not why:
             try:
@@ -716,7 +732,7 @@ class MavlinkVehicle:
                 why = str(e)
         out = [Send(gcs[3], self._param_value(index))]  # the value now in force, either way
         if why:
-            out.append(self._refuse_text(gcs, why))
+            out += self._refuse_text(gcs, why)
         return out
 
     # --- missions -------------------------------------------------------------------------
@@ -764,7 +780,7 @@ class MavlinkVehicle:
         if why:
             return [
                 self._mission_ack(gcs, mav.MAV_MISSION_DENIED),
-                self._refuse_text(gcs, why),
+                *self._refuse_text(gcs, why),
             ]
         count = int(msg.count)
         if count == 0:
@@ -794,7 +810,7 @@ class MavlinkVehicle:
                 code, why = refusal
                 return [
                     self._mission_ack(gcs, code),
-                    self._refuse_text(gcs, f"mission item {seq}: {why}"),
+                    *self._refuse_text(gcs, f"mission item {seq}: {why}"),
                 ]
             up.items.append((lat, lon))
         up.next_seq += 1
@@ -833,7 +849,7 @@ class MavlinkVehicle:
                 code = _ADD_REFUSED_TO_MISSION.get(int(outcome.code), mav.MAV_MISSION_ERROR)
                 return [
                     self._mission_ack(gcs, code),
-                    self._refuse_text(gcs, f"mission item {i + 1}: {outcome.reason}"[:50]),
+                    *self._refuse_text(gcs, f"mission item {i + 1}: {outcome.reason}"),
                 ]
         self.session.commanded(gcs, True)
         self._last_cursor = self.robot.cursor()
@@ -860,7 +876,7 @@ class MavlinkVehicle:
             if why:
                 return [
                     self._mission_ack(gcs, mav.MAV_MISSION_DENIED, mission_type),
-                    self._refuse_text(gcs, why),
+                    *self._refuse_text(gcs, why),
                 ]
             self.robot.clear_waypoints()
             self._uploads.pop(gcs, None)
@@ -872,7 +888,7 @@ class MavlinkVehicle:
     ) -> list[Send]:
         result, why = self._set_current(gcs, int(msg.seq))
         if result != mav.MAV_RESULT_ACCEPTED:
-            return [self._refuse_text(gcs, why)]
+            return self._refuse_text(gcs, why)
         self._last_current = None  # MISSION_CURRENT is the answer
         return self._mission_events()
 
@@ -893,10 +909,6 @@ def _period_ticks(period_s: float) -> int:
 
 def _is_gcs(key: Hashable) -> bool:
     return isinstance(key, tuple) and len(key) == 4 and key[0] == "gcs"
-
-
-def _statustext(severity: int, text: str) -> Any:
-    return mav.MAVLink_statustext_message(severity, text[:50].encode("ascii", "replace"))
 
 
 _Handler = Callable[[MavlinkVehicle, GcsKey, Any, int, float, float], list[Send]]
