@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import socket
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -13,6 +14,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from altar.mavlink.config import MavlinkConfig, parse_url
 from altar.mavlink.protocol_version import register
+from altar.mavlink.signing import timestamp_now
 from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
 
 register()  # PROTOCOL_VERSION decodes on the ground-station side too
@@ -33,7 +35,8 @@ class Gcs:
         if key is not None:
             self.codec.signing.secret_key = key
             self.codec.signing.sign_outgoing = True
-            self.codec.signing.timestamp = 1
+            # ground stations sign with the time (10 µs units since 2015), as the robot does
+            self.codec.signing.timestamp = timestamp_now(time.time())
         self.inbox: list[Any] = []
         #: Everything received, never consumed (for counting).
         self.seen: list[Any] = []

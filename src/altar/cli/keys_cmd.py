@@ -43,6 +43,22 @@ def register(sub: Any) -> None:
     )
     add.set_defaults(func=_add)
 
+    mk = ksub.add_parser(
+        "mavlink",
+        help="write a 32-byte MAVLink 2 signing key (mode 0600)",
+        description="Writes FILE with a random 32-byte signing key (hex), or with --passphrase "
+        "the SHA-256 of a passphrase read from the terminal (or one line of standard input), "
+        "the way Mission Planner and QGroundControl derive theirs: type the same passphrase "
+        "in the ground station. Use: altar robot --mavlink-key FILE, or [mavlink] "
+        "signing_key_file in robot.toml.",
+    )
+    mk.add_argument("file", type=Path, metavar="FILE", help="key file to write")
+    mk.add_argument(
+        "--passphrase", action="store_true", help="derive the key from a passphrase (prompted)"
+    )
+    mk.add_argument("--force", action="store_true", help="replace an existing key file")
+    mk.set_defaults(func=_mavlink)
+
 
 def _init(args: argparse.Namespace) -> int:
     from altar.tls import TlsError, init_keys
@@ -68,4 +84,29 @@ def _add(args: argparse.Namespace) -> int:
         print(f"altar keys add-mcc: {e}", file=sys.stderr)
         return 2
     print(f"issued {crt} (and its key); use: altar mcc --tls {args.dir} --tls-name {args.name}")
+    return 0
+
+
+def _mavlink(args: argparse.Namespace) -> int:
+    import getpass
+    import secrets
+
+    from altar.mavlink.signing import KEY_BYTES, SigningError, key_from_passphrase, write_key
+
+    try:
+        if args.passphrase:
+            if sys.stdin.isatty():
+                phrase = getpass.getpass("MAVLink signing passphrase: ")
+            else:
+                phrase = sys.stdin.readline().rstrip("\n")
+            key = key_from_passphrase(phrase)
+        else:
+            key = secrets.token_bytes(KEY_BYTES)
+        write_key(args.file, key, overwrite=args.force)
+    except (SigningError, OSError) as e:
+        print(f"altar keys mavlink: {e}", file=sys.stderr)
+        return 2
+    how = "from the passphrase" if args.passphrase else "random"
+    print(f"wrote {args.file} (32-byte signing key, {how}, mode 0600)")
+    print(f"  robot: altar robot --mavlink-key {args.file} --mavlink udpin:0.0.0.0:14550")
     return 0

@@ -135,8 +135,64 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--battery-low-hold", action="store_true", help="also stop in auto when the battery is low"
     )
+    p.add_argument(
+        "--mavlink",
+        action="append",
+        type=_mavlink_url,
+        metavar="URL",
+        help="also serve MAVLink 2 (an ArduPilot rover for QGroundControl, Mission Planner, "
+        "MAVSDK): udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT (repeatable; "
+        "docs/mavlink.md)",
+    )
+    p.add_argument(
+        "--mavlink-key",
+        metavar="FILE",
+        help="sign MAVLink with the key of `altar keys mavlink FILE` (required off loopback "
+        "unless --insecure)",
+    )
+    p.add_argument(
+        "--mavlink-sysid", type=int, default=None, metavar="N", help="MAVLink system id (1)"
+    )
+    p.add_argument(
+        "--state-dir",
+        metavar="DIR",
+        help="where the robot keeps state across restarts (the MAVLink signing timestamp)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
+
+
+def _mavlink_url(text: str) -> Any:
+    from altar.mavlink.config import parse_url
+
+    try:
+        return parse_url(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def mavlink_options(args: argparse.Namespace, base: Any = None) -> Any:
+    """The MAVLink settings: robot.toml's [mavlink] (base), overridden by the command line."""
+    from dataclasses import replace
+
+    from altar.mavlink.config import MavlinkConfig
+
+    urls = getattr(args, "mavlink", None)
+    key = getattr(args, "mavlink_key", None)
+    sysid = getattr(args, "mavlink_sysid", None)
+    state = getattr(args, "state_dir", None)
+    if not (urls or key or sysid is not None or state):
+        return base
+    m = base if base is not None else MavlinkConfig()
+    if urls:
+        m = replace(m, urls=tuple(urls))
+    if key:
+        m = replace(m, signing_key_file=Path(key))
+    if sysid is not None:
+        m = replace(m, sysid=sysid)
+    if state:
+        m = replace(m, state_dir=Path(state))
+    return m
 
 
 def run(args: argparse.Namespace) -> int:
@@ -160,6 +216,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"altar robot: --time-scale {args.time_scale} must be > 0", file=sys.stderr)
         return 2
     from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
+
+    try:
+        mavlink = mavlink_options(args)
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
 
     try:
         scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
@@ -186,6 +248,7 @@ def run(args: argparse.Namespace) -> int:
         link_loss=args.link_loss,
         battery_low_pct=args.battery_low_pct,
         battery_low_hold=args.battery_low_hold,
+        mavlink=mavlink,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))
@@ -211,6 +274,10 @@ async def _serve(robot: Any) -> int:
         await robot.stop()
         return 1
     print(f"altar robot: MCC port open on {robot.options.listen_host}:{robot.port}", flush=True)
+    mavlink = robot.runtime.mavlink
+    if mavlink is not None:
+        where = ", ".join(f"{k}:{h}:{p}" for k, h, p in mavlink.addresses)
+        print(f"altar robot: MAVLink on {where}", flush=True)
     waiter = asyncio.create_task(robot.wait())
     stopper = asyncio.create_task(stop.wait())
     await asyncio.wait({waiter, stopper}, return_when=asyncio.FIRST_COMPLETED)

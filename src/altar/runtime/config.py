@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.control.failsafe import FailsafeParams
+from altar.mavlink.config import MavlinkConfig, parse_url
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import RuntimeConfig
@@ -62,6 +63,7 @@ _SCHEMA: dict[str, set[str]] = {
     "vehicle": {"antenna_m"},
     "calibration": {"file"},
     "server": {"listen", "tls", "allow_clients", "insecure", "link_timeout_s", "link_loss"},
+    "mavlink": {"urls", "sysid", "signing_key_file", "state_dir"},
 }
 
 
@@ -162,6 +164,7 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
                 _get(sv, "link_timeout_s", (int, float), 5.0, source + ": server")
             ),
             link_loss=str(_get(sv, "link_loss", str, "hold", source + ": server")),
+            mavlink=_mavlink(t["mavlink"], source, base_dir),
         )
         g, k = t["gps"], t["compass"]
         if "port" not in g or "port" not in k:
@@ -190,6 +193,31 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
         raise
     except (ValueError, TypeError) as e:
         raise ConfigError(f"{source}: {e}") from None
+
+
+def _mavlink(m: Mapping[str, Any], source: str, base_dir: Path) -> MavlinkConfig | None:
+    """[mavlink]: urls (pymavlink-style), sysid, signing_key_file, state_dir (default: the
+    configuration's folder, where the signing timestamp is kept)."""
+    if not m:
+        return None
+    where = source + ": mavlink"
+    urls = []
+    for u in _get(m, "urls", list, [], where):
+        try:
+            urls.append(parse_url(str(u)))
+        except ValueError as e:
+            raise ConfigError(f"{source}: mavlink.urls: {e}") from None
+    key = _get(m, "signing_key_file", str, None, where)
+    state = _get(m, "state_dir", str, ".", where)
+    try:
+        return MavlinkConfig(
+            urls=tuple(urls),
+            sysid=int(_get(m, "sysid", int, 1, where)),
+            signing_key_file=(base_dir / key) if key else None,
+            state_dir=base_dir / state,
+        )
+    except ValueError as e:
+        raise ConfigError(f"{source}: mavlink: {e}") from None
 
 
 def load_robot_config(path: str | Path) -> RobotConfig:

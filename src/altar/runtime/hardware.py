@@ -39,6 +39,15 @@ def run_hardware(args: argparse.Namespace) -> int:
         runtime_config = replace(
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
         )
+    try:
+        from altar.cli.robot_cmd import mavlink_options
+
+        runtime_config = replace(
+            runtime_config, mavlink=mavlink_options(args, runtime_config.mavlink)
+        )
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
     config = replace(config, runtime=runtime_config)
     try:
         return asyncio.run(_run(config))

@@ -174,6 +174,10 @@ class Runtime:
             from altar.mavlink.config import require_signing_for
 
             require_signing_for(c.mavlink, c.insecure)
+            if c.mavlink.urls and c.mavlink.signing_key_file is not None:
+                from altar.mavlink.signing import read_key
+
+                read_key(c.mavlink.signing_key_file)  # a bad key fails before anything opens
 
     async def start_server(self) -> MccServer:
         c = self.config
