@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # The pure core: type-checked with mypy --strict.
 CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src/altar/control \
         src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure \
-        src/altar/mission
+        src/altar/mission src/altar/rtk/rtcm.py src/altar/rtk/fragments.py src/altar/rtk/age.py
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
 
@@ -28,7 +28,8 @@ lint: venv
 # The shell is type-checked strictly too; only pyserial, pyproj's and playwright's missing stubs
 # are tolerated there.
 SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
-        src/altar/sim src/altar/drivers src/altar/dashboard src/altar/mavlink
+        src/altar/sim src/altar/drivers src/altar/dashboard src/altar/mavlink \
+        src/altar/rtk
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
