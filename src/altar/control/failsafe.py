@@ -25,6 +25,8 @@ class StopReason(IntEnum):
     HEADING_LOST = 0x05
     VEHICLE_LINK_LOST = 0x06
     SAFETY_STOP = 0x08
+    #: v1.1: no RTCM frame forwarded to the receiver for the configured timeout.
+    RTK_CORRECTIONS_LOST = 0x0C
 
 
 RTK_LOSS_ACTIONS = ("stop", "slow")

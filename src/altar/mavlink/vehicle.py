@@ -33,6 +33,7 @@ from altar.protocol import (
     SensorId,
 )
 from altar.protocol.codes import MAX_LAT_DEG, MAX_LON_DEG, MIN_LAT_DEG, MIN_LON_DEG, TICK_S
+from altar.rtk.fragments import RtcmReassembler
 from altar.runtime.topics import GpsPosition
 from altar.server import Outcome, RobotInterface, Sample
 
@@ -170,6 +171,7 @@ class MavlinkVehicle:
         max_linear_mps: float,
         max_angular_radps: float,
         on_protocol_version: Callable[[], Any] | None = None,
+        on_rtcm: Callable[[bytes], object] | None = None,
     ) -> None:
         if not 1 <= sysid <= 255:
             raise ValueError(f"sysid {sysid!r} is not in 1..255")
@@ -181,6 +183,9 @@ class MavlinkVehicle:
         self.max_linear_mps = max_linear_mps
         self.max_angular_radps = max_angular_radps
         self._protocol_version = on_protocol_version
+        #: RTCM reassembled from GPS_RTCM_DATA goes here (the runtime's forwarder).
+        self._on_rtcm = on_rtcm
+        self._rtcm: dict[GcsKey, RtcmReassembler] = {}
         self._links: list[Hashable] = []
         self._uploads: dict[GcsKey, _Upload] = {}
         #: In ALTAR's mode 2, the rover mode reported: HOLD (standing) unless MANUAL was asked.
@@ -221,6 +226,7 @@ class MavlinkVehicle:
     def _forget_gcs(self, gcs: GcsKey) -> None:
         self.session.leave(gcs)
         self._uploads.pop(gcs, None)
+        self._rtcm.pop(gcs, None)
 
     # --- the rover's view of the robot ----------------------------------------------------
     def rover_mode(self) -> int:
@@ -897,6 +903,17 @@ class MavlinkVehicle:
     ) -> list[Send]:
         return []  # the end of a download: nothing to keep
 
+    def _rtcm_data(self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float) -> list[Send]:
+        # Corrections move nothing: accepted from any ground station (not commanding).
+        if self._on_rtcm is None:
+            self.ignored_messages += 1
+            return []
+        r = self._rtcm.setdefault(gcs, RtcmReassembler())
+        whole = r.feed(int(msg.flags), bytes(msg.data)[: max(0, int(msg.len))])
+        if whole:
+            self._on_rtcm(whole)
+        return []
+
     def _command_any(
         self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
     ) -> list[Send]:
@@ -929,4 +946,5 @@ _HANDLERS: dict[str, _Handler] = {
     "MISSION_CLEAR_ALL": MavlinkVehicle._clear,
     "MISSION_SET_CURRENT": MavlinkVehicle._set_current_msg,
     "MISSION_ACK": MavlinkVehicle._mission_ack_in,
+    "GPS_RTCM_DATA": MavlinkVehicle._rtcm_data,
 }

@@ -14,6 +14,7 @@ from typing import Any
 
 from altar.control.failsafe import FailsafeParams
 from altar.mavlink.config import MavlinkConfig, parse_url
+from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import RuntimeConfig
@@ -64,6 +65,16 @@ _SCHEMA: dict[str, set[str]] = {
     "calibration": {"file"},
     "server": {"listen", "tls", "allow_clients", "insecure", "link_timeout_s", "link_loss"},
     "mavlink": {"urls", "sysid", "signing_key_file", "state_dir"},
+    "ntrip": {
+        "host",
+        "port",
+        "mountpoint",
+        "user",
+        "password_file",
+        "password_env",
+        "gga_interval_s",
+        "correction_timeout_s",
+    },
 }
 
 
@@ -165,6 +176,10 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             ),
             link_loss=str(_get(sv, "link_loss", str, "hold", source + ": server")),
             mavlink=_mavlink(t["mavlink"], source, base_dir),
+            ntrip=_ntrip(t["ntrip"], source, base_dir),
+            correction_timeout_s=float(
+                _get(t["ntrip"], "correction_timeout_s", (int, float), 10.0, source + ": ntrip")
+            ),
         )
         g, k = t["gps"], t["compass"]
         if "port" not in g or "port" not in k:
@@ -218,6 +233,29 @@ def _mavlink(m: Mapping[str, Any], source: str, base_dir: Path) -> MavlinkConfig
         )
     except ValueError as e:
         raise ConfigError(f"{source}: mavlink: {e}") from None
+
+
+def _ntrip(n: Mapping[str, Any], source: str, base_dir: Path) -> NtripConfig | None:
+    """[ntrip]: host, port, mountpoint, user, password_file or password_env, gga_interval_s."""
+    if not n:
+        return None
+    where = source + ": ntrip"
+    for key in ("host", "mountpoint"):
+        if key not in n:
+            raise ConfigError(f"{source}: ntrip.{key}: is required")
+    pw_file = _get(n, "password_file", str, None, where)
+    try:
+        return NtripConfig(
+            host=str(_get(n, "host", str, "", where)),
+            mountpoint=str(_get(n, "mountpoint", str, "", where)),
+            port=int(_get(n, "port", int, 2101, where)),
+            user=str(_get(n, "user", str, "", where)),
+            password_file=(base_dir / pw_file) if pw_file else None,
+            password_env=_get(n, "password_env", str, None, where),
+            gga_interval_s=float(_get(n, "gga_interval_s", (int, float), 10.0, where)),
+        )
+    except ValueError as e:
+        raise ConfigError(f"{source}: {e}") from None
 
 
 def load_robot_config(path: str | Path) -> RobotConfig:

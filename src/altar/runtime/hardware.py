@@ -75,6 +75,7 @@ async def _run(config: RobotConfig) -> int:
         ),
         clock.now,
     )
+    runtime.rtcm.write = gps.send  # RTCM corrections (NTRIP, GPS_RTCM_DATA) to the receiver
     compass = Os5000Driver(
         Os5000Config(
             path=config.compass.port,

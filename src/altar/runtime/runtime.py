@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
-from altar.control.failsafe import FailsafeParams
+from altar.control.failsafe import FailsafeParams, StopReason
 from altar.estimation.calibration import (
     CalibrationError,
     CompassCalibration,
@@ -30,6 +30,8 @@ from altar.estimation.passthrough import PassthroughEstimator
 from altar.guidance.registry import make_controller
 from altar.mavlink.config import MavlinkConfig
 from altar.mission.session import MissionSession
+from altar.rtk.forwarder import RtcmForwarder
+from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.clock import Clock
 from altar.runtime.controller_node import ControllerConfig, ControllerNode
 from altar.runtime.planner_node import PlannerConfig, WaypointPlannerNode
@@ -83,6 +85,10 @@ class RuntimeConfig:
     link_loss: str = "hold"
     #: The MAVLink 2 endpoint (docs/mavlink.md); None or no URLs: none.
     mavlink: MavlinkConfig | None = None
+    #: RTK corrections (docs/rtk.md): the NTRIP client's settings (None: none), and how long
+    #: without a forwarded RTCM frame means corrections lost (0x0C).
+    ntrip: NtripConfig | None = None
+    correction_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.link_loss not in ("hold", "continue"):
@@ -151,6 +157,9 @@ class Runtime:
         self.session = MissionSession(config.link_timeout_s)
         self.server: MccServer | None = None
         self.mavlink: Any = None  # altar.mavlink.endpoint.MavlinkEndpoint once started
+        #: RTCM from NTRIP and GPS_RTCM_DATA to the GPS port (the launcher sets `.write`).
+        self.rtcm = RtcmForwarder(clock.now, config.correction_timeout_s)
+        self.ntrip: Any = None  # altar.rtk.ntrip.NtripClient once started
         self.before_control: Callable[[float], None] | None = None
         self.ticks = 0
         self._stop = asyncio.Event()
@@ -199,6 +208,7 @@ class Runtime:
         )
         await self.server.start()
         await self.start_mavlink()
+        await self.start_ntrip()
         return self.server
 
     async def start_mavlink(self) -> None:
@@ -221,6 +231,7 @@ class Runtime:
             max_linear_mps=v.max_wheel_speed_mps,
             max_angular_radps=v.measured_max_yaw_rate_radps,
             on_protocol_version=ProtocolVersionMessage,
+            on_rtcm=lambda data: self.rtcm.feed("mavlink", data),
         )
         endpoint = MavlinkEndpoint(
             vehicle, m, clock=self.clock.now, time_scale=self.clock.time_scale, wall=self.wall
@@ -231,9 +242,32 @@ class Runtime:
         log.info("MAVLink endpoint on %s", ", ".join(str(u) for u in m.urls))
 
     async def close_mavlink(self) -> None:
+        """Stop the MAVLink endpoint and the NTRIP client (both end with the servers)."""
         if self.mavlink is not None:
             await self.mavlink.close()
             self.mavlink = None
+        if self.ntrip is not None:
+            await self.ntrip.stop()
+            self.ntrip = None
+
+    async def start_ntrip(self) -> None:
+        """The NTRIP client, when [ntrip] is configured: its RTCM goes to the forwarder."""
+        n = self.config.ntrip
+        if n is None or self.ntrip is not None:
+            return
+        from altar.rtk.ntrip import NtripClient
+
+        self.ntrip = NtripClient(n, lambda data: self.rtcm.feed("ntrip", data), self._gga)
+        self.ntrip.start()
+
+    def _gga(self) -> bytes | None:
+        """The robot's position as a GGA sentence for the caster (VRS casters need one)."""
+        from altar.rtk.gga import format_gga
+
+        g = self.topics.gps_position.latest
+        if g is None:
+            return None
+        return format_gga(g.lat_deg, g.lon_deg, g.position_mode, g.satellites, time.time())
 
     def _watch_link(self) -> None:
         """The link-loss failsafe: the controlling MCC silent (or gone) for link_timeout_s of
@@ -265,6 +299,10 @@ class Runtime:
                 await asyncio.sleep(0)
                 self.controller.step()
                 self._watch_link()
+                if self.rtcm.check_lost():
+                    log.warning("RTK corrections lost: none forwarded for %.0f s",
+                                self.config.correction_timeout_s)  # fmt: skip
+                    self.controller.raise_alert(StopReason.RTK_CORRECTIONS_LOST)
                 self.ticks += 1
                 next_wall += wall_period
                 delay = next_wall - time.monotonic()

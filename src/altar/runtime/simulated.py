@@ -21,6 +21,7 @@ from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
 from altar.drivers.robubox import RobuboxConfig, RobuboxDriver
 from altar.estimation.calibration import CompassCalibration
 from altar.mavlink.config import MavlinkConfig
+from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.clock import ScaledClock
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
@@ -76,6 +77,9 @@ class SimulatedRobotOptions:
     battery_low_hold: bool = False
     #: The MAVLink endpoint (`--mavlink URL`); None: none.
     mavlink: MavlinkConfig | None = None
+    #: The NTRIP client; None: none. Corrections lost after correction_timeout_s (0x0C).
+    ntrip: NtripConfig | None = None
+    correction_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -128,6 +132,8 @@ class SimulatedRobot:
                 battery_low_hold=options.battery_low_hold,
             ),
             mavlink=options.mavlink,
+            ntrip=options.ntrip,
+            correction_timeout_s=options.correction_timeout_s,
         )
         self.runtime = Runtime(
             self.config,
@@ -135,7 +141,9 @@ class SimulatedRobot:
             estimator_factory=estimator_factory,
             calibration=calibration,
         )
-        self.gps_emulator = GpsEmulator(self.world, tmp / "gps")
+        self.gps_emulator = GpsEmulator(
+            self.world, tmp / "gps", rtcm_timeout_s=sc.sensors.rtcm_timeout_s
+        )
         self.compass_emulator = CompassEmulator(self.world, tmp / "compass")
         self.base_emulator = RobuboxEmulator(
             EmulatorConfig(port=0, base=BaseConfig(wheel_factor=sc.vehicle.wheel_factor)),
@@ -145,6 +153,7 @@ class SimulatedRobot:
         )
         now = self.clock.now
         self.gps_driver = Mb100Driver(Mb100Config(path=str(tmp / "gps")), now)
+        self.runtime.rtcm.write = self.gps_driver.send  # RTCM corrections to the receiver
         self.compass_driver = Os5000Driver(Os5000Config(path=str(tmp / "compass")), now)
         self.base_driver: RobuboxDriver | None = None
         utc_t0 = Mb100Params().utc_at_t0_s

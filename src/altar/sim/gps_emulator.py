@@ -18,6 +18,7 @@ from typing import Protocol
 from altar.nmea import Framer, NmeaError, frame, split_checked
 from altar.nmea.fields import KNOT_MPS
 from altar.nmea.framer import Frame
+from altar.rtk.rtcm import RtcmFramer
 from altar.sim.pty_link import PtyEmulator
 
 #: Output intervals NME accepts for position messages (s), [M p.72–73] (whole minutes beyond).
@@ -172,6 +173,11 @@ class Mb100Device:
     resets: int = 0
     _framer: Framer = field(default_factory=Framer)
     _last_fix: FixLike | None = None
+    #: [sensors] rtcm_timeout_s: RTK fixed only within this long of the last CRC-valid 1005 or
+    #: MSM frame written to the board; None: corrections assumed (version 1).
+    rtcm_timeout_s: float | None = None
+    rtcm: RtcmFramer = field(default_factory=RtcmFramer)
+    last_rtcm_t_s: float | None = None
 
     def __post_init__(self) -> None:
         p = self.params
@@ -180,6 +186,12 @@ class Mb100Device:
 
     def receive(self, data: bytes) -> bytes:
         """Bytes from the host → the board's replies."""
+        if self.rtcm_timeout_s is not None:
+            for f in self.rtcm.feed(data):
+                if f.gives_fix:
+                    # Received "now": the time of the latest fix (the board's clock is its fixes).
+                    last = self._last_fix
+                    self.last_rtcm_t_s = last.t_fix_s if last is not None else 0.0
         out = b""
         for ev in self._framer.feed(data):
             if isinstance(ev, Frame):
@@ -190,12 +202,23 @@ class Mb100Device:
         """New fixes → the sentences the enabled outputs write for them."""
         out = b""
         for fix in fixes:
+            fix = self._corrected(fix)
             self._last_fix = fix
             if self.outputs["POS"].due(fix.t_fix_s):
                 out += format_pos(fix, self.params)
             if self.outputs["GGA"].due(fix.t_fix_s):
                 out += format_gga(fix, self.params)
         return out
+
+    def _corrected(self, fix: FixLike) -> FixLike:
+        """Without fresh corrections an RTK-fixed solution degrades to float (mode 2)."""
+        timeout = self.rtcm_timeout_s
+        if timeout is None or fix.position_mode != MODE_RTK_FIXED:
+            return fix
+        last = self.last_rtcm_t_s
+        if last is not None and fix.t_fix_s - last <= timeout:
+            return fix
+        return _Float(fix)
 
     def _command(self, line: bytes) -> bytes:
         try:
@@ -286,6 +309,49 @@ def _command_body(line: bytes) -> str:
     return body.decode("ascii")
 
 
+MODE_RTK_FIXED = 3
+MODE_RTK_FLOAT = 2
+
+
+@dataclass(frozen=True, slots=True)
+class _Float:
+    """A fix as the board reports it once corrections are stale: RTK float."""
+
+    fix: FixLike
+
+    @property
+    def t_fix_s(self) -> float:
+        return self.fix.t_fix_s
+
+    @property
+    def lat_deg(self) -> float:
+        return self.fix.lat_deg
+
+    @property
+    def lon_deg(self) -> float:
+        return self.fix.lon_deg
+
+    @property
+    def alt_m(self) -> float:
+        return self.fix.alt_m
+
+    @property
+    def speed_mps(self) -> float:
+        return self.fix.speed_mps
+
+    @property
+    def course_deg(self) -> float:
+        return self.fix.course_deg
+
+    @property
+    def position_mode(self) -> int:
+        return MODE_RTK_FLOAT
+
+    @property
+    def satellites(self) -> int:
+        return self.fix.satellites
+
+
 class GpsEmulator(PtyEmulator):
     """An MB100 on a pty: polls `source.pop_gps()` and writes what the board would write.
 
@@ -300,10 +366,11 @@ class GpsEmulator(PtyEmulator):
         link_path: str | Path,
         params: Mb100Params | None = None,
         poll_s: float = 0.005,
+        rtcm_timeout_s: float | None = None,
     ) -> None:
         super().__init__(link_path, poll_s)
         self.source = source
-        self.device = Mb100Device(params or Mb100Params())
+        self.device = Mb100Device(params or Mb100Params(), rtcm_timeout_s=rtcm_timeout_s)
 
     def respond(self, data: bytes) -> bytes:
         return self.device.receive(data)

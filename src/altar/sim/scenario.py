@@ -54,6 +54,9 @@ class SensorSettings:
     degauss: Degauss | None = None
     mag_outages: tuple[Interval, ...] = ()
     odo_noise_mps: float = 0.0
+    #: The receiver falls to RTK float this long after the last CRC-valid 1005 or MSM frame
+    #: written to it; None: corrections assumed present (version 1).
+    rtcm_timeout_s: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -278,6 +281,9 @@ def _sensors(r: _Reader, data: Any) -> SensorSettings:
             g.get("amplitude_deg", dg.amplitude_deg), "sensors.degauss.amplitude_deg"
         )
         kw["degauss"] = Degauss(period, duration, amplitude)
+    if "rtcm_timeout_s" in s:
+        where = "sensors.rtcm_timeout_s"
+        kw["rtcm_timeout_s"] = r.number(s["rtcm_timeout_s"], where, _positive, "> 0")
     return SensorSettings(**{**_fields(d), **kw})
 
 

@@ -1,0 +1,170 @@
+"""The NTRIP client against pygnssutils' NTRIP caster (a third-party server) on 127.0.0.1: a good
+stream, a 401, an unknown mountpoint, a dropped caster and the reconnection."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import threading
+from queue import Queue
+
+import pytest
+from pygnssutils.socket_server import ClientHandler, SocketServer
+
+from altar.rtk.ntrip import NtripClient
+from altar.rtk.ntrip_config import NtripConfig, NtripSecretError
+from altar.rtk.rtcm import RtcmFramer, encode_1005, frame
+
+MOUNT = "pygnssutils"  # the caster's one mountpoint
+PASSWORD = "pa55-w0rd-never-logged"
+DROP = b"__drop__"
+
+
+class _DroppingHandler(ClientHandler):
+    """The caster's handler, plus a test hook: DROP in the queue closes the connection."""
+
+    def _write_from_mq(self):
+        raw = self._msgqueue.get()
+        if raw == DROP:
+            raise ConnectionResetError("dropped by the test")
+        if raw is not None:
+            self.wfile.write(raw)
+            self.wfile.flush()
+
+
+@pytest.fixture
+def caster():
+    q: Queue = Queue()
+    server = SocketServer(
+        None, 1, 4, q, ("127.0.0.1", 0), _DroppingHandler,
+        ntripuser="rover", ntrippassword=PASSWORD, ntripversion="2.0",
+    )  # fmt: skip
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield server, q
+    server.shutdown()
+    server.server_close()
+
+
+def _config(server, **kw) -> NtripConfig:
+    host, port = server.server_address[:2]
+    base = {
+        "host": host,
+        "port": port,
+        "mountpoint": MOUNT,
+        "user": "rover",
+        "password_env": "ALTAR_TEST_NTRIP_PW",
+        "backoff_initial_s": 0.05,
+        "backoff_max_s": 0.2,
+        "read_timeout_s": 5.0,
+        "gga_interval_s": 0.2,
+    }
+    return NtripConfig(**{**base, **kw})
+
+
+FRAMES = [frame(encode_1005(7, (3_454_000.0 + i, 601_000.0, 5_322_000.0))) for i in range(5)]
+
+
+async def _until(pred, timeout=10.0):
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout
+    while not pred():
+        if loop.time() > deadline:
+            raise TimeoutError("condition not met")
+        await asyncio.sleep(0.01)
+
+
+def test_a_good_stream_arrives_frame_for_frame(caster, monkeypatch, caplog):
+    server, q = caster
+    monkeypatch.setenv("ALTAR_TEST_NTRIP_PW", PASSWORD)
+    framer = RtcmFramer()
+    got = []
+    gga = b"$GPGGA,120000.00,5700.88200,N,00959.16000,E,4,12,1.0,0.000,M,0.000,M,,*5B\r\n"
+
+    async def main():
+        client = NtripClient(_config(server), lambda d: got.extend(framer.feed(d)), lambda: gga)
+        client.start()
+        await _until(lambda: client.stats.state == "streaming")
+        for f in FRAMES:
+            q.put(f)
+        await _until(lambda: len(got) == len(FRAMES))
+        await client.stop()
+        return client.stats
+
+    with caplog.at_level(logging.DEBUG):
+        stats = asyncio.run(main())
+    assert [g.raw for g in got] == FRAMES and framer.crc_failures == 0
+    assert stats.connects == 1 and stats.streams == 1 and stats.gga_sent >= 1
+    assert PASSWORD not in caplog.text
+
+
+def test_a_401_is_reported_as_bad_credentials_and_retried_at_the_longest_backoff(
+    caster, monkeypatch, caplog
+):
+    server, _ = caster
+    monkeypatch.setenv("ALTAR_TEST_NTRIP_PW", "wrong-" + PASSWORD)
+
+    async def main():
+        client = NtripClient(_config(server), lambda d: None)
+        client.start()
+        await _until(lambda: client.stats.unauthorized >= 2)
+        await client.stop()
+        return client.stats
+
+    with caplog.at_level(logging.DEBUG):
+        stats = asyncio.run(main())
+    assert stats.streams == 0 and stats.bytes == 0
+    assert "unauthorized" in stats.last_error
+    assert PASSWORD not in caplog.text
+
+
+def test_an_unknown_mountpoint_is_named(caster, monkeypatch):
+    server, _ = caster
+    monkeypatch.setenv("ALTAR_TEST_NTRIP_PW", PASSWORD)
+
+    async def main():
+        client = NtripClient(_config(server, mountpoint="NOPE"), lambda d: None)
+        client.start()
+        await _until(lambda: client.stats.failures >= 1)
+        await client.stop()
+        return client.stats
+
+    stats = asyncio.run(main())
+    assert "mountpoint 'NOPE' is not on the caster" in stats.last_error
+
+
+def test_a_dropped_caster_is_reconnected_and_the_stream_resumes(caster, monkeypatch):
+    server, q = caster
+    monkeypatch.setenv("ALTAR_TEST_NTRIP_PW", PASSWORD)
+    framer = RtcmFramer()
+    got = []
+
+    async def main():
+        client = NtripClient(_config(server), lambda d: got.extend(framer.feed(d)))
+        client.start()
+        await _until(lambda: client.stats.state == "streaming")
+        q.put(FRAMES[0])
+        await _until(lambda: len(got) == 1)
+        q.put(DROP)
+        await _until(lambda: client.stats.failures >= 1)
+        await _until(lambda: client.stats.streams >= 2)
+        for f in FRAMES[1:]:
+            q.put(f)
+        await _until(lambda: len(got) == len(FRAMES))
+        await client.stop()
+        return client.stats
+
+    stats = asyncio.run(main())
+    assert [g.raw for g in got] == FRAMES
+    assert stats.connects >= 2 and "closed" in stats.last_error
+
+
+def test_the_password_comes_from_a_file_or_a_variable_never_both(tmp_path, monkeypatch):
+    (tmp_path / "pw").write_text(PASSWORD + "\n")
+    c = NtripConfig("h", "M", password_file=tmp_path / "pw")
+    assert c.password() == PASSWORD
+    with pytest.raises(ValueError, match="not both"):
+        NtripConfig("h", "M", password_file=tmp_path / "pw", password_env="X")
+    monkeypatch.delenv("ALTAR_NO_SUCH_VAR", raising=False)
+    with pytest.raises(NtripSecretError, match="ALTAR_NO_SUCH_VAR is not set"):
+        NtripConfig("h", "M", password_env="ALTAR_NO_SUCH_VAR").password()
