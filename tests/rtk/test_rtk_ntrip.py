@@ -168,3 +168,44 @@ def test_the_password_comes_from_a_file_or_a_variable_never_both(tmp_path, monke
     monkeypatch.delenv("ALTAR_NO_SUCH_VAR", raising=False)
     with pytest.raises(NtripSecretError, match="ALTAR_NO_SUCH_VAR is not set"):
         NtripConfig("h", "M", password_env="ALTAR_NO_SUCH_VAR").password()
+
+
+def test_the_robot_runtime_takes_ntrip_corrections_to_the_receiver(caster, monkeypatch):
+    """[ntrip] on the simulated robot: the caster's 1005s reach the emulated MB100 (fixed)."""
+    from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
+    from altar.sim.scenario import parse_scenario
+
+    server, q = caster
+    monkeypatch.setenv("ALTAR_TEST_NTRIP_PW", PASSWORD)
+    base = default_scenario()
+    sc = parse_scenario(
+        {
+            "origin": {"lat": base.origin[0], "lon": base.origin[1]},
+            "waypoints": [[0.0, 0.0], [10.0, 0.0]],
+            "sensors": {"rtcm_timeout_s": 2.0},
+        },
+        "<ntrip robot>",
+    )
+    stop = threading.Event()
+
+    def base_station():  # a 1005 every 0.1 s, as a base station's caster relays them
+        while not stop.wait(0.1):
+            q.put(FRAMES[0])
+
+    async def main():
+        robot = SimulatedRobot(
+            SimulatedRobotOptions(sc, time_scale=2.0, listen_port=0, ntrip=_config(server))
+        )
+        await robot.start()
+        feeder = threading.Thread(target=base_station, daemon=True)
+        feeder.start()
+        try:
+            t = robot.runtime.topics
+            await _until(lambda: (g := t.gps_position.latest) is not None and g.position_mode == 3)
+            return robot.runtime.ntrip.stats, robot.runtime.rtcm.stats["ntrip"].frames
+        finally:
+            stop.set()
+            await robot.stop()
+
+    stats, frames = asyncio.run(main())
+    assert stats.streams >= 1 and frames >= 1
