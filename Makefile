@@ -59,6 +59,7 @@ bench: venv
 # the MCC server on loopback. A few minutes on 2 cores; not part of `make test`.
 fuzz: venv
 	$(BIN)/python -m bench.fuzz
+	$(BIN)/python -m bench.fuzz_mavlink
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .mypy_cache .ruff_cache out

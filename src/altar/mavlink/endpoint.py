@@ -59,6 +59,9 @@ class _Link:
     last_rx_wall_s: float
     forgettable: bool = False
     closer: Callable[[], None] | None = None
+    #: UDP: every datagram holds whole frames, so bytes left over are dropped, never kept to
+    #: swallow the next datagram (TCP is a stream: its parser state carries over).
+    datagram: bool = True
 
 
 class _Udp(asyncio.DatagramProtocol):
@@ -188,8 +191,9 @@ class MavlinkEndpoint:
         *,
         forgettable: bool = False,
         closer: Callable[[], None] | None = None,
+        datagram: bool = True,
     ) -> _Link:
-        link = _Link(key, self._codec(), write, wall, forgettable, closer)
+        link = _Link(key, self._codec(), write, wall, forgettable, closer, datagram)
         self._links[key] = link
         self.vehicle.add_link(key, self.tick, wall)
         log.info("MAVLink link %s", key)
@@ -226,7 +230,7 @@ class MavlinkEndpoint:
     ) -> None:
         peer = writer.get_extra_info("peername")
         key = ("tcpin", str(url), str(peer[0]), int(peer[1]))
-        link = self._add_link(key, writer.write, self.wall(), closer=writer.close)
+        link = self._add_link(key, writer.write, self.wall(), closer=writer.close, datagram=False)
         try:
             while True:
                 data = await reader.read(4096)
@@ -242,15 +246,27 @@ class MavlinkEndpoint:
     def _feed(self, link: _Link, data: bytes, wall: float) -> None:
         link.last_rx_wall_s = wall
         self.stats.bytes_in += len(data)
+        codec = link.codec
         try:
-            msgs = link.codec.parse_buffer(data) or []
+            msgs = codec.parse_buffer(data) or []
         except Exception as e:  # robust parsing should not raise; a codec bug must not kill us
             self.stats.bad_frames += 1
             log.debug("MAVLink parse error on %s: %r", link.key, e)
-            return
+            msgs = []
+        if link.datagram and codec.buf_len() > 0:
+            # A truncated frame at the end of a datagram: drop it (pymavlink's parser state).
+            self.stats.bad_frames += 1
+            codec.buf = bytearray()
+            codec.buf_index = 0
+            codec.expected_length = mav.HEADER_LEN_V1 + 2
         t_s = self.clock()
         for msg in msgs:
-            if msg.get_type() == "BAD_DATA":
+            kind = msg.get_type()
+            if kind.startswith("UNKNOWN_"):
+                # an id outside the dialect: its CRC (and signature) cannot be checked
+                self.stats.bad_frames += 1
+                continue
+            if kind == "BAD_DATA":
                 if "signature" in str(getattr(msg, "reason", "")).lower():
                     self.stats.signature_rejected += 1
                 else:
