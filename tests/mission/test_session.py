@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from altar.mission.session import MissionSession
+from altar.mission.session import DeadMan, MissionSession
 
 
 def test_first_accepted_commanding_client_holds_control_and_a_rejected_one_takes_nothing():
@@ -102,3 +102,16 @@ def test_a_departed_client_has_no_streams():
     s.subscribe("c", "k", 1, 0)
     s.leave("c")
     assert s.due("c", 5) == [] and not s.knows("c")
+
+
+def test_the_dead_man_expires_once_after_its_wall_timeout():
+    d = DeadMan(0.5)
+    assert not d.expired(100.0) and not d.armed
+    d.feed(10.0)
+    assert d.armed and not d.expired(10.5)
+    assert d.expired(10.51) and not d.armed and not d.expired(11.0)
+    d.feed(12.0)
+    d.clear()
+    assert not d.expired(20.0)
+    with pytest.raises(ValueError, match="dead-man"):
+        DeadMan(0.0)

@@ -183,3 +183,33 @@ class MissionSession:
             sub.next_due = origin + ((tick - origin) // p + 1) * p
             out.append((key, n))
         return out
+
+
+class DeadMan:
+    """The manual-driving dead-man: a drive command holds for `timeout_s` wall seconds; after
+    that the vehicle is to be stopped. Fed by every shell's drive commands (ALTAR Set
+    differential, MAVLink MANUAL_CONTROL) through the robot's controller."""
+
+    def __init__(self, timeout_s: float) -> None:
+        if not (timeout_s > 0 and math.isfinite(timeout_s)):
+            raise ValueError(f"dead-man timeout {timeout_s!r} must be > 0 s")
+        self.timeout_s = timeout_s
+        self._last_wall_s: float | None = None
+
+    def feed(self, wall_s: float) -> None:
+        self._last_wall_s = wall_s
+
+    def clear(self) -> None:
+        self._last_wall_s = None
+
+    @property
+    def armed(self) -> bool:
+        """A drive command is holding (not yet expired or cleared)."""
+        return self._last_wall_s is not None
+
+    def expired(self, wall_s: float) -> bool:
+        """True once when the last command is older than the timeout (then cleared)."""
+        if self._last_wall_s is None or wall_s - self._last_wall_s <= self.timeout_s:
+            return False
+        self._last_wall_s = None
+        return True

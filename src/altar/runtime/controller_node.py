@@ -33,6 +33,7 @@ from altar.estimation.measurements import (
     PositionMeasurement,
 )
 from altar.geo import compass_deg_to_heading_rad, heading_rad_to_compass_deg
+from altar.mission.session import DeadMan
 from altar.protocol.codes import GuidanceFlag
 from altar.runtime.planner_node import WaypointPlannerNode
 from altar.runtime.topics import (
@@ -122,7 +123,8 @@ class ControllerNode:
         self._clock = clock
         self._wall = wall
         self.config = config if config is not None else ControllerConfig()
-        self._last_drive_wall: float | None = None
+        #: The manual dead-man (wall seconds), the mission session's rule.
+        self.deadman = DeadMan(self.config.deadman_s)
         self._calibration_mode: CalibrationMode | None = None
         self._last_heading: Heading | None = None
         self._last_gps: GpsPosition | None = None
@@ -251,7 +253,7 @@ class ControllerNode:
         """Stop at once (not at the next cycle) and report the cause, then 0x08."""
         for code in self.chain.trip(reason, detail):
             self.raise_alert(code)
-        self._last_drive_wall = None
+        self.deadman.clear()
         self._calibration_mode = None
         self._command(0.0, 0.0)
         self.topics.control_mode.publish(ControlMode(MODE_MANUAL), self._clock())
@@ -265,7 +267,7 @@ class ControllerNode:
             if fs.require_rtk_fixed and not self.rtk_fixed:
                 return REFUSED, "auto needs RTK fixed (require_rtk_fixed is on)"
         self.chain.set_mode(mode)
-        self._last_drive_wall = None
+        self.deadman.clear()
         self._stop_after_route = False
         if mode == MODE_CALIBRATION:
             self._calibration_mode = CalibrationMode()
@@ -284,13 +286,13 @@ class ControllerNode:
             self.chain.set_mode(MODE_MANUAL)
             self.topics.control_mode.publish(ControlMode(MODE_MANUAL), self._clock())
         self.chain.set_manual(v_mps, omega_radps)
-        self._last_drive_wall = self._wall()
+        self.deadman.feed(self._wall())
         return 0, ""
 
     def abort(self) -> None:
         self.chain.abort()
         self._calibration_mode = None
-        self._last_drive_wall = None
+        self.deadman.clear()
         self._command(0.0, 0.0)
         self.topics.control_mode.publish(ControlMode(MODE_MANUAL), self._clock())
 
@@ -307,14 +309,9 @@ class ControllerNode:
     def step(self) -> ChainOutput:
         t = self._clock()
         self.cycles += 1
-        if (
-            self.mode in (MODE_MANUAL, MODE_CALIBRATION)
-            and self._last_drive_wall is not None
-            and self._wall() - self._last_drive_wall > self.config.deadman_s
-        ):
+        if self.mode in (MODE_MANUAL, MODE_CALIBRATION) and self.deadman.expired(self._wall()):
             # The dead-man (wall seconds): no Set differential for 0.5 s stops the vehicle.
             self.chain.set_manual(0.0, 0.0)
-            self._last_drive_wall = None
         if self.mode == MODE_AUTO:
             # Conditions that persist: a bumper still pressed, a battery still low with hold.
             if self._bumper:
