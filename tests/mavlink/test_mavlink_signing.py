@@ -79,16 +79,17 @@ def test_1000_unsigned_or_badly_signed_frames_apply_nothing_and_a_signed_one_doe
             port = port_of(robot)
             unsigned = gcs_class(port, sysid=201)
             forger = gcs_class(port, sysid=202, key=os.urandom(32))
-            for i in range(500):
-                unsigned.send(mav.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0))
-                forger.send(mav.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0))
-                if i % 50 == 0:
-                    await asyncio.sleep(0.01)  # let the robot read: loopback UDP has buffers
             stats = robot.runtime.mavlink.stats
             loop = asyncio.get_running_loop()
-            deadline = loop.time() + 10
-            while loop.time() < deadline and stats.signature_rejected < 1000:
-                await asyncio.sleep(0.02)
+            deadline = loop.time() + 60
+            for batch in range(20):  # in batches, so the loopback socket buffer never overflows
+                for _ in range(25):
+                    unsigned.send(
+                        mav.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                    )
+                    forger.send(mav.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0))
+                while loop.time() < deadline and stats.signature_rejected < 50 * (batch + 1):
+                    await asyncio.sleep(0.01)
             rejected, applied = stats.signature_rejected, stats.frames_in
             armed = robot.runtime.session.armed
             unsigned._drain()

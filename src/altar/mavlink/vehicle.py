@@ -520,10 +520,17 @@ class MavlinkVehicle:
 
     def _command(self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float) -> list[Send]:
         cmd = int(msg.command)
-        p = (msg.param1, msg.param2, msg.param3, msg.param4)
+        p = (float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4))
         out: list[Send] = []
         result = mav.MAV_RESULT_UNSUPPORTED
         why = ""
+        if cmd == mav.MAV_CMD_MISSION_START and not math.isfinite(p[0]):
+            p = (0.0, *p[1:])  # unused parameters may come as NaN: "from the cursor"
+        used = _FINITE_PARAMS.get(cmd, 0)
+        if not all(math.isfinite(x) and abs(x) < 2**31 for x in p[:used]):
+            out.append(self._ack(gcs, cmd, mav.MAV_RESULT_DENIED))
+            out += self._refuse_text(gcs, f"command {cmd}: parameters 1–{used} must be finite")
+            return out
         if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             result, why = self._arm_disarm(gcs, p[0], p[1])
         elif cmd == mav.MAV_CMD_DO_FLIGHTTERMINATION:
@@ -918,6 +925,18 @@ class MavlinkVehicle:
         self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
     ) -> list[Send]:
         return self._command(gcs, msg, tick, wall_s, t_s)
+
+
+#: How many leading parameters each handled command reads as numbers (NaN or ∞ there: DENIED).
+_FINITE_PARAMS = {
+    mav.MAV_CMD_COMPONENT_ARM_DISARM: 2,
+    mav.MAV_CMD_DO_FLIGHTTERMINATION: 1,
+    mav.MAV_CMD_DO_SET_MODE: 2,
+    mav.MAV_CMD_MISSION_START: 1,
+    mav.MAV_CMD_DO_SET_MISSION_CURRENT: 1,
+    mav.MAV_CMD_REQUEST_MESSAGE: 1,
+    mav.MAV_CMD_SET_MESSAGE_INTERVAL: 2,
+}
 
 
 def _period_ticks(period_s: float) -> int:
