@@ -209,3 +209,35 @@ def test_the_robot_runtime_takes_ntrip_corrections_to_the_receiver(caster, monke
 
     stats, frames = asyncio.run(main())
     assert stats.streams >= 1 and frames >= 1
+
+
+def test_altar_robot_ntrip_option_connects_to_the_caster(caster):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    server, _ = caster
+    host, port = server.server_address[:2]
+    env = {**os.environ, "ALTAR_TEST_NTRIP_PW": PASSWORD}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "altar", "robot", "--listen", "127.0.0.1:0",
+         "--ntrip", f"{host}:{port}/{MOUNT}", "--ntrip-user", "rover",
+         "--ntrip-password-env", "ALTAR_TEST_NTRIP_PW", "-v"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and server.connections < 1:
+            time.sleep(0.05)
+        connected = server.connections
+        os.killpg(proc.pid, signal.SIGTERM)
+        assert proc.wait(timeout=15) == 0
+        err = proc.stderr.read().decode()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert connected >= 1
+    assert "NTRIP streaming" in err and PASSWORD not in err

@@ -158,8 +158,59 @@ def register(sub: Any) -> None:
         metavar="DIR",
         help="where the robot keeps state across restarts (the MAVLink signing timestamp)",
     )
+    p.add_argument(
+        "--ntrip",
+        type=_ntrip_where,
+        metavar="HOST:PORT/MOUNTPOINT",
+        help="RTK corrections from this NTRIP caster to the GPS receiver (docs/rtk.md; "
+        "replaces robot.toml's [ntrip] host, port and mountpoint)",
+    )
+    p.add_argument("--ntrip-user", metavar="USER", help="NTRIP user name")
+    p.add_argument(
+        "--ntrip-password-env",
+        metavar="VAR",
+        help="environment variable holding the NTRIP password (never logged)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
+
+
+def _ntrip_where(text: str) -> tuple[str, int, str]:
+    where, _, mount = text.partition("/")
+    host, _, port = where.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) <= 65535 or not mount:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT/MOUNTPOINT")
+    return host, int(port), mount
+
+
+def ntrip_options(args: argparse.Namespace, base: Any = None) -> Any:
+    """The NTRIP settings: robot.toml's [ntrip] (base), overridden by the command line."""
+    from dataclasses import replace
+
+    from altar.rtk.ntrip_config import NtripConfig
+
+    where = getattr(args, "ntrip", None)
+    user = getattr(args, "ntrip_user", None)
+    env = getattr(args, "ntrip_password_env", None)
+    if where is None and base is None:
+        if user or env:
+            raise ValueError("--ntrip-user and --ntrip-password-env need --ntrip")
+        return None
+    if base is None:
+        assert where is not None
+        return replace(
+            NtripConfig(where[0], where[2], port=where[1]),
+            user=user or "",
+            password_env=env,
+        )
+    n = base
+    if where is not None:
+        n = replace(n, host=where[0], port=where[1], mountpoint=where[2])
+    if user:
+        n = replace(n, user=user)
+    if env:
+        n = replace(n, password_env=env, password_file=None)
+    return n
 
 
 def _mavlink_url(text: str) -> Any:
@@ -219,6 +270,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         mavlink = mavlink_options(args)
+        ntrip = ntrip_options(args)
     except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
@@ -249,6 +301,7 @@ def run(args: argparse.Namespace) -> int:
         battery_low_pct=args.battery_low_pct,
         battery_low_hold=args.battery_low_hold,
         mavlink=mavlink,
+        ntrip=ntrip,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))

@@ -40,10 +40,12 @@ def run_hardware(args: argparse.Namespace) -> int:
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
         )
     try:
-        from altar.cli.robot_cmd import mavlink_options
+        from altar.cli.robot_cmd import mavlink_options, ntrip_options
 
         runtime_config = replace(
-            runtime_config, mavlink=mavlink_options(args, runtime_config.mavlink)
+            runtime_config,
+            mavlink=mavlink_options(args, runtime_config.mavlink),
+            ntrip=ntrip_options(args, runtime_config.ntrip),
         )
     except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)
