@@ -148,7 +148,7 @@ def test_a_signed_frame_replayed_after_a_restart_is_refused(
 def test_robot_toml_mavlink_table(tmp_path):
     from altar.runtime.config import ConfigError, load_robot_config
 
-    base = '[gps]\nport="a"\n[compass]\nport="b"\n'
+    base = '[gps]\nport="a"\n[compass]\nport="b"\n[vehicle]\nantenna_m=[0.0, 0.0]\n'
     p = tmp_path / "robot.toml"
     p.write_text(
         base + '[mavlink]\nurls=["udpin:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]\nsysid=7\n'

@@ -12,7 +12,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from altar.estimation.measurements import MODE_RTK_FIXED, MODE_RTK_FLOAT
 from altar.geo import LocalFrame
-from altar.protocol import Mode
+from altar.protocol import DiagnosticsFlag, Mode
 from altar.rtk.fragments import fragment
 from altar.rtk.rtcm import encode_1005, frame
 from altar.sim.scenario import DEFAULT_ORIGIN, parse_scenario
@@ -74,6 +74,7 @@ def test_corrections_keep_the_fix_and_their_loss_stops_auto():
 
             feeder = asyncio.create_task(feed())
             fixed = await g.wait_for("GPS_RAW_INT", lambda m: m.fix_type == 6, timeout=10)
+            diag_flowing = rt.robot.diagnostics()  # status 0x15, as MCC clients get it
             await g.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             await g.upload(
                 [
@@ -98,15 +99,19 @@ def test_corrections_keep_the_fix_and_their_loss_stops_auto():
                 g.heartbeat()
                 await asyncio.sleep(0.05)
             mode_after = rt.controller.mode
+            diag_lost = rt.robot.diagnostics()
             lost_text = await g.wait_for("STATUSTEXT", lambda m: "0x0C" in m.text)
             stats = rt.rtcm.stats["mavlink"]
             board = robot.gps_emulator.device.rtcm
             g.close()
         return (float_before, fixed, moving, t_last, modes, errors, mode_after, lost_text,
-                stats, board)  # fmt: skip
+                stats, board, diag_flowing, diag_lost)  # fmt: skip
 
     (float_before, fixed, moving, t_last, modes, errors, mode_after, lost_text, stats,
-     board) = asyncio.run(main())  # fmt: skip
+     board, diag_flowing, diag_lost) = asyncio.run(main())  # fmt: skip
+    flowing = DiagnosticsFlag.CORRECTIONS_FLOWING
+    assert diag_flowing.flags & flowing and 0.0 <= diag_flowing.correction_age_s < TIMEOUT_S
+    assert not diag_lost.flags & flowing and diag_lost.correction_age_s > TIMEOUT_S
     assert float_before.fix_type == mav.GPS_FIX_TYPE_RTK_FLOAT  # no corrections yet: float
     assert fixed.fix_type == mav.GPS_FIX_TYPE_RTK_FIXED and moving >= 0.5
     assert t_last is not None

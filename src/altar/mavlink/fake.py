@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from altar.fake_robot import FakeRobot
-from altar.protocol import Mode, PoseStatus, SensorId, SystemErrorCode
+from altar.protocol import DiagnosticsStatus, Mode, PoseStatus, SensorId, SystemErrorCode
 from altar.runtime.topics import GpsPosition
 from altar.server import Outcome, Sample
 
@@ -40,6 +40,9 @@ class FakeMavRobot:
 
     def latest(self, sensor: SensorId) -> Sample | None:
         return self.fake.latest(sensor)
+
+    def diagnostics(self) -> DiagnosticsStatus:
+        return self.fake.diagnostics()
 
     def heard_from_mcc(self) -> None:
         self.fake.heard_from_mcc()

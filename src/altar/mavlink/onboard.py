@@ -8,7 +8,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from altar.mavlink.params import Param, ParamTable
-from altar.protocol import Mode, SensorId, SystemErrorCode
+from altar.protocol import DiagnosticsStatus, Mode, SensorId, SystemErrorCode
 from altar.runtime.topics import GpsPosition, SystemError
 from altar.server import Outcome, Sample
 
@@ -60,6 +60,9 @@ class OnboardMavRobot:
 
     def latest(self, sensor: SensorId) -> Sample | None:
         return self.robot.latest(sensor)
+
+    def diagnostics(self) -> DiagnosticsStatus:
+        return self.robot.diagnostics()
 
     def heard_from_mcc(self) -> None:
         self.robot.heard_from_mcc()

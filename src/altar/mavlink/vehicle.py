@@ -370,7 +370,7 @@ class MavlinkVehicle:
                     int(t_s * 1e6), mav.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, *([_UINT16_UNKNOWN] * 4), 0
                 )
             return mav.MAVLink_gps_raw_int_message(
-                int(g.t_fix_s * 1e6) if g.t_fix_s > 0 else int(t_s * 1e6),
+                int(g.t_rx_s * 1e6),  # time since boot: the robot clock at reception
                 _GPS_FIX_TYPE.get(g.position_mode, mav.GPS_FIX_TYPE_NO_FIX),
                 _deg_e7(g.lat_deg),
                 _deg_e7(g.lon_deg),

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from altar.geo import heading_rad_to_compass_deg
 from altar.protocol import (
     AimStatus,
     BatteryStatus,
+    DiagnosticsStatus,
     DifferentialStatus,
     GpsStatus,
     GuidanceStatus,
@@ -26,6 +28,7 @@ from altar.protocol import (
 )
 from altar.protocol.codes import NO_SEGMENT
 from altar.runtime.controller_node import ControllerNode
+from altar.runtime.diagnostics import diagnostics_status
 from altar.runtime.planner_node import WaypointPlannerNode
 from altar.runtime.topics import Roc4Position, SystemError, Topics
 from altar.server import ACCEPTED, Outcome, Sample
@@ -58,6 +61,9 @@ class OnboardRobot:
         self._listener: Callable[[SystemErrorCode], None] | None = None
         self._anchor: tuple[float, float, float, float, float, float] | None = None
         topics.system_error.subscribe(self._forward_error)
+        #: The RTCM forwarder (altar.rtk.forwarder.RtcmForwarder), set by the runtime: the
+        #: correction age and "flowing" bit of Diagnostics.
+        self.corrections: Any = None
 
     # --- commands -----------------------------------------------------------------------
     def mode(self) -> Mode:
@@ -96,6 +102,14 @@ class OnboardRobot:
             self._listener(SystemErrorCode(int(msg.code)))
 
     # --- statuses -----------------------------------------------------------------------
+    def diagnostics(self) -> DiagnosticsStatus:
+        c = self.corrections
+        if c is None:
+            return diagnostics_status(self.controller.health)
+        return diagnostics_status(
+            self.controller.health, corrections_flowing=c.flowing(), correction_age_s=c.age_s()
+        )
+
     def latest(self, sensor: SensorId) -> Sample | None:
         stale = STALE_S.get(sensor, 1.0)
         t = self.topics
