@@ -15,6 +15,7 @@ from altar.mavlink.fake import FakeMavRobot
 from altar.mavlink.vehicle import DEFAULT_RATES_HZ, MavlinkVehicle
 from altar.mission.session import MissionSession
 from altar.protocol import SensorId, encode
+from altar.vehicle.params import ROBUROC4
 from bench.table import print_table
 
 #: The ALTAR statuses carrying what each MAVLink stream carries, at the same rate.
@@ -32,7 +33,12 @@ def measure() -> list[tuple[str, float, int, int, int, float, float]]:
     t = [0.0]
     fake = FakeRobot(clock=lambda: t[0], wall=lambda: t[0])
     robot = FakeMavRobot(fake)
-    vehicle = MavlinkVehicle(robot, MissionSession(), max_linear_mps=2.59, max_angular_radps=3.51)
+    vehicle = MavlinkVehicle(
+        robot,
+        MissionSession(),
+        max_linear_mps=ROBUROC4.max_wheel_speed_mps,
+        max_angular_radps=ROBUROC4.measured_max_yaw_rate_radps,
+    )
     t[0] = 1.0
     plain = mav.MAVLink(None, 1, 1)
     signed = mav.MAVLink(None, 1, 1)

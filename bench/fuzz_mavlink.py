@@ -25,6 +25,7 @@ from altar.mavlink.params import Param, ParamTable
 from altar.mavlink.vehicle import MavlinkVehicle
 from altar.mission.session import MissionSession
 from altar.rtk.rtcm import encode_1005, frame
+from altar.vehicle.params import ROBUROC4
 from bench.fuzz import mutate
 from bench.table import print_table
 
@@ -86,8 +87,8 @@ def run(n: int, seed: int, signed: bool) -> dict[str, Any]:
     params = ParamTable([Param("SPEED_SCALE", "speed scale", lambda: value[0], put, 0.01, 1.0)])
     forwarded: list[bytes] = []
     vehicle = MavlinkVehicle(
-        FakeMavRobot(fake), session, params=params, max_linear_mps=2.59,
-        max_angular_radps=3.51, on_rtcm=forwarded.append,
+        FakeMavRobot(fake), session, params=params, max_linear_mps=ROBUROC4.max_wheel_speed_mps,
+        max_angular_radps=ROBUROC4.measured_max_yaw_rate_radps, on_rtcm=forwarded.append,
     )  # fmt: skip
     endpoint = MavlinkEndpoint(
         vehicle, MavlinkConfig(), clock=lambda: t[0], wall=lambda: t[0],

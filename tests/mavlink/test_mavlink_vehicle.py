@@ -10,6 +10,7 @@ from altar.fake_robot import FakeRobot
 from altar.mavlink.fake import FakeMavRobot
 from altar.mavlink.vehicle import UPLOAD_RETRIES, UPLOAD_RETRY_S, MavlinkVehicle
 from altar.mission.session import MissionSession
+from altar.vehicle.params import ROBUROC4
 
 LINK = "link"
 GCS = mav.MAVLink(None, 255, 190)
@@ -19,7 +20,10 @@ def _vehicle():
     t = [0.0]
     fake = FakeRobot(clock=lambda: t[0], wall=lambda: t[0])
     v = MavlinkVehicle(
-        FakeMavRobot(fake), MissionSession(), max_linear_mps=2.59, max_angular_radps=3.51
+        FakeMavRobot(fake),
+        MissionSession(),
+        max_linear_mps=ROBUROC4.max_wheel_speed_mps,
+        max_angular_radps=ROBUROC4.measured_max_yaw_rate_radps,
     )
     v.add_link(LINK, 0, 0.0)
     return v, t

@@ -140,13 +140,14 @@ def onboard_params(runtime: Runtime) -> ParamTable:
     from altar.guidance.default import PrecisionParams
 
     law_params = getattr(law, "params", None)
+    decel_max = runtime.config.vehicle.wheel_decel_mps2  # what the base can brake
     if isinstance(law_params, PrecisionParams):
         for pid, field_name, meaning, lo, hi in (
             ("LOS_MIN_M", "lookahead_min_m", "line-of-sight distance floor (m)", 0.1, 5.0),
             ("LOS_TIME_S", "lookahead_time_s", "line-of-sight distance per speed (s)", 0.0, 3.0),
             ("HDG_GAIN", "heading_gain_per_m", "heading gain per metre (1/m)", 0.1, 20.0),
             ("INT_GAIN", "integral_gain_per_m", "cross-track integral gain (1/m)", 0.0, 5.0),
-            ("DECEL_MPS2", "decel_mps2", "planning deceleration (m/s²)", 0.1, 2.7),
+            ("DECEL_MPS2", "decel_mps2", "planning deceleration (m/s²)", 0.1, decel_max),
             ("STOP_GAIN", "stop_gain_per_s", "final approach gain (1/s)", 0.5, 10.0),
         ):
             params.append(_law_param(law, pid, field_name, meaning, lo, hi))
