@@ -123,6 +123,8 @@ def test_mavsdk_finds_reads_uploads_downloads_drives_holds_and_clears(robot_with
     assert armed is True and started == int(Mode.AUTO)
     assert finished
     last = ROUTE_M[-1]
-    assert math.hypot(xy[0] - last[0], xy[1] - last[1]) <= 0.15
+    stop_error_m = math.hypot(xy[0] - last[0], xy[1] - last[1])
+    print(f"\nMAVSDK mission: stands {stop_error_m:.3f} m from the last item")
+    assert stop_error_m <= 0.15
     assert held == int(Mode.MANUAL) and rover_mode == 4
     assert cleared == []
