@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -87,3 +88,103 @@ def test_one_control_rule_across_the_altar_protocol_and_mavlink():
     assert terminated == mav.MAV_RESULT_ACCEPTED and disarmed
     assert took == mav.MAV_RESULT_ACCEPTED
     assert refused is not None and refused.code == 0x05  # the ground station holds control
+
+
+def test_udpout_and_tcpin_links_serve_ground_stations():
+    from altar.mavlink.config import MavlinkConfig, parse_url
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))  # a ground station listening, as QGC does on 14550
+    listener.setblocking(False)
+    gcs_port = listener.getsockname()[1]
+    config = MavlinkConfig(
+        (parse_url(f"udpout:127.0.0.1:{gcs_port}"), parse_url("tcpin:127.0.0.1:0"))
+    )
+
+    async def main():
+        async with mavlink_robot(mavlink=config) as robot:
+            loop = asyncio.get_running_loop()
+            codec = mav.MAVLink(None, 255, 190)
+            got = []
+            deadline = loop.time() + 10
+            while loop.time() < deadline and not got:
+                try:
+                    data, robot_addr = listener.recvfrom(4096)
+                    got = [m for m in codec.parse_buffer(data) or [] if m.get_type() == "HEARTBEAT"]
+                except BlockingIOError:
+                    await asyncio.sleep(0.01)
+            # answer on the udpout link: a command comes back acknowledged
+            listener.sendto(
+                mav.MAVLink_command_long_message(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(codec),
+                robot_addr,
+            )
+            ack = None
+            deadline = loop.time() + 10
+            while loop.time() < deadline and ack is None:
+                try:
+                    data = listener.recv(4096)
+                except BlockingIOError:
+                    await asyncio.sleep(0.01)
+                    continue
+                for m in codec.parse_buffer(data) or []:
+                    if m.get_type() == "COMMAND_ACK":
+                        ack = m
+            tcp_port = robot.runtime.mavlink.addresses[1][2]
+            reader, writer = await asyncio.open_connection("127.0.0.1", tcp_port)
+            tcodec = mav.MAVLink(None, 250, 190)
+            writer.write(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(tcodec))
+            await writer.drain()
+            tcp_hb = None
+            deadline = loop.time() + 10
+            while loop.time() < deadline and tcp_hb is None:
+                data = await asyncio.wait_for(reader.read(4096), 10)
+                for m in tcodec.parse_buffer(data) or []:
+                    if m.get_type() == "HEARTBEAT":
+                        tcp_hb = m
+            writer.close()
+        return got, ack, tcp_hb
+
+    got, ack, tcp_hb = asyncio.run(main())
+    listener.close()
+    assert got and got[0].type == mav.MAV_TYPE_GROUND_ROVER
+    assert ack is not None and ack.command == 512 and ack.result == mav.MAV_RESULT_ACCEPTED
+    assert tcp_hb is not None and tcp_hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+
+def test_mission_current_and_items_reached_while_driving():
+    from altar.geo import LocalFrame
+    from altar.runtime.simulated import default_scenario
+
+    sc = default_scenario()
+    f = LocalFrame.at(*sc.origin)
+    route = [(0.0, 0.0), (8.0, 0.0), (8.0, 4.0)]
+
+    async def main():
+        async with mavlink_robot(scenario=sc) as robot:
+            g = Gcs(mavlink_port(robot))
+            g.heartbeat()
+            await g.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            await g.upload([(16, 6, *f.to_latlon(x, y)) for x, y in route])
+            g.send(mav.MAVLink_mission_set_current_message(1, 1, 3))
+            set_to = await g.wait_for("MISSION_CURRENT", lambda m: m.seq == 3)
+            g.send(mav.MAVLink_mission_set_current_message(1, 1, 1))
+            await g.wait_for("MISSION_CURRENT", lambda m: m.seq == 2)
+            mark = len(g.seen)
+            assert await g.command(mav.MAV_CMD_MISSION_START) == mav.MAV_RESULT_ACCEPTED
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + 40
+            while loop.time() < deadline:
+                g.heartbeat()
+                g._drain()
+                reached = [m.seq for m in g.seen[mark:] if m.get_type() == "MISSION_ITEM_REACHED"]
+                if 3 in reached:
+                    break
+                await asyncio.sleep(0.05)
+            currents = [m.seq for m in g.seen[mark:] if m.get_type() == "MISSION_CURRENT"]
+            g.close()
+        return set_to, reached, currents
+
+    set_to, reached, currents = asyncio.run(main())
+    assert set_to.total == 4
+    assert reached == [2, 3]  # item k reached when the cursor arrives at waypoint k − 1
+    assert 3 in currents
