@@ -150,6 +150,9 @@ async def _run(config: RobotConfig) -> int:
             f"altar robot: MCC port open on {config.runtime.listen_host}:{server.port}",
             flush=True,
         )
+        if runtime.mavlink is not None:
+            where = ", ".join(f"{k}:{h}:{p}" for k, h, p in runtime.mavlink.addresses)
+            print(f"altar robot: MAVLink on {where}", flush=True)
         await stop.wait()
         return 0
     finally:
