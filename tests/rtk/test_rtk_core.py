@@ -69,8 +69,11 @@ def test_a_corrupted_frame_is_refused_and_the_next_one_still_comes(body, flip):
     bad[min(flip, len(bad) - 1)] ^= 0x10
     framer = RtcmFramer()
     out = framer.feed(bytes(bad) + good)
-    assert out and out[-1].raw == good
-    assert framer.crc_failures >= 1 or bytes(bad) == good
+    # A 0xD3 inside the damaged frame can look like a preamble whose length reaches past the
+    # data: the framer then waits for that many bytes (at most 1029) before it can reject it.
+    out += framer.feed(bytes(1029))
+    assert [f.raw for f in out] == [good]
+    assert framer.crc_failures >= 1
 
 
 def test_msm_numbers():
