@@ -9,6 +9,8 @@ import threading
 from queue import Queue
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from pygnssutils.socket_server import ClientHandler, SocketServer
 
 from altar.rtk.ntrip import NtripClient
@@ -32,12 +34,12 @@ class _DroppingHandler(ClientHandler):
             self.wfile.flush()
 
 
-@pytest.fixture
-def caster():
+@pytest.fixture(params=["2.0"])
+def caster(request):
     q: Queue = Queue()
     server = SocketServer(
         None, 1, 4, q, ("127.0.0.1", 0), _DroppingHandler,
-        ntripuser="rover", ntrippassword=PASSWORD, ntripversion="2.0",
+        ntripuser="rover", ntrippassword=PASSWORD, ntripversion=request.param,
     )  # fmt: skip
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
@@ -74,6 +76,7 @@ async def _until(pred, timeout=10.0):
         await asyncio.sleep(0.01)
 
 
+@pytest.mark.parametrize("caster", ["2.0", "1.0"], indirect=True)
 def test_a_good_stream_arrives_frame_for_frame(caster, monkeypatch, caplog):
     server, q = caster
     monkeypatch.setenv("ALTAR_TEST_NTRIP_PW", PASSWORD)
@@ -241,3 +244,20 @@ def test_altar_robot_ntrip_option_connects_to_the_caster(caster):
             proc.wait()
     assert connected >= 1
     assert "NTRIP streaming" in err and PASSWORD not in err
+
+
+@given(st.binary(max_size=3000), st.lists(st.integers(1, 700), max_size=20), st.integers(1, 97))
+def test_chunked_transfer_decoding_is_exact_under_any_split(data, sizes, split):
+    from altar.rtk.ntrip import _Dechunker
+
+    encoded = bytearray()
+    i = 0
+    for n in [*sizes, len(data)]:
+        part = data[i : i + n]
+        i += len(part)
+        if part:
+            encoded += b"%x\r\n" % len(part) + part + b"\r\n"
+    encoded += b"0\r\n\r\n"
+    d = _Dechunker()
+    out = b"".join(d.feed(bytes(encoded[j : j + split])) for j in range(0, len(encoded), split))
+    assert out == data and d.done
