@@ -188,3 +188,33 @@ def test_mission_current_and_items_reached_while_driving():
     assert set_to.total == 4
     assert reached == [2, 3]  # item k reached when the cursor arrives at waypoint k − 1
     assert 3 in currents
+
+
+def test_mavlink_upload_replaces_and_altar_add_appends_to_one_route():
+    from altar.geo import LocalFrame
+    from altar.runtime.simulated import default_scenario
+
+    sc = default_scenario()
+    f = LocalFrame.at(*sc.origin)
+
+    async def main():
+        async with mavlink_robot(scenario=sc) as robot:
+            g = Gcs(mavlink_port(robot))
+            g.heartbeat()
+            mcc = await MccClient.connect("127.0.0.1", robot.port)
+            await mcc.add_waypoint(*f.to_latlon(50.0, 50.0))  # replaced by the upload below
+            robot.runtime.session.release_control()
+            await g.upload([(16, 6, *f.to_latlon(0.0, 0.0)), (16, 6, *f.to_latlon(5.0, 0.0))])
+            robot.runtime.session.release_control()
+            await mcc.add_waypoint(*f.to_latlon(5.0, 5.0))  # appended
+            altar_view = (await mcc.get_waypoints()).points
+            mav_view = await g.download()
+            await mcc.close()
+            g.close()
+        return altar_view, mav_view
+
+    altar_view, mav_view = asyncio.run(main())
+    assert len(altar_view) == 3 and len(mav_view) == 4  # MAVLink adds item 0, home
+    for (a_lat, a_lon), (m_lat, m_lon) in zip(altar_view, mav_view[1:], strict=True):
+        assert abs(a_lat - m_lat) < 1e-7 and abs(a_lon - m_lon) < 1e-7
+    assert abs(altar_view[0][0] - f.to_latlon(0.0, 0.0)[0]) < 1e-7
