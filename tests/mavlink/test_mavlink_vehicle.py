@@ -8,7 +8,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from altar.fake_robot import FakeRobot
 from altar.mavlink.fake import FakeMavRobot
-from altar.mavlink.vehicle import UPLOAD_RETRIES, UPLOAD_RETRY_S, MavlinkVehicle
+from altar.mavlink.missions import UPLOAD_RETRIES, UPLOAD_RETRY_S
+from altar.mavlink.vehicle import MavlinkVehicle
 from altar.mission.session import MissionSession
 from altar.vehicle.params import ROBUROC4
 

@@ -25,9 +25,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
+from altar.mavlink.base import Send
 from altar.mavlink.config import MavlinkConfig, MavlinkUrl
 from altar.mavlink.signing import SigningState, read_key, timestamp_now
-from altar.mavlink.vehicle import MavlinkVehicle, Send
+from altar.mavlink.vehicle import MavlinkVehicle
 from altar.protocol.codes import TICK_S
 
 log = logging.getLogger(__name__)

@@ -9,51 +9,44 @@ A ground station is (sysid, compid, link); its link is lost when no HEARTBEAT co
 the session's link timeout. Streams are per link, on the robot clock's ticks (as the MCC server's
 statuses). Nothing here reads a clock or a socket: `receive` and `tick` are given the tick, the
 wall time and the robot time, and return `Send`s for the shell to encode.
+
+Here: links and ground stations, streams, commands, modes and arming, parameters, STATUSTEXT,
+GPS_RTCM_DATA. The messages' contents are built in `telemetry.py`, the mission protocol is
+`missions.py`.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Hashable, Sequence
-from dataclasses import dataclass
-from typing import Any, Protocol
+from collections.abc import Callable, Hashable
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
+from altar.mavlink.base import GcsKey, MavRobot, Send
+from altar.mavlink.missions import MissionTransfer
 from altar.mavlink.params import ParamError, ParamTable
+from altar.mavlink.rover import (
+    FORCE_DISARM,
+    PROTOCOL_VERSION_ID,
+    ROVER_AUTO,
+    ROVER_HOLD,
+    ROVER_MANUAL,
+    SUPPORTED_MODES,
+)
+from altar.mavlink.telemetry import Telemetry, latest_pose
 from altar.mission.session import MissionSession
 from altar.protocol import (
-    BatteryStatus,
-    DifferentialStatus,
-    GuidanceFlag,
-    GuidanceStatus,
     Mode,
     PoseStatus,
-    SensorId,
 )
-from altar.protocol.codes import MAX_LAT_DEG, MAX_LON_DEG, MIN_LAT_DEG, MIN_LON_DEG, TICK_S
+from altar.protocol.codes import TICK_S
 from altar.rtk.fragments import RtcmReassembler
-from altar.runtime.topics import GpsPosition
-from altar.server import Outcome, RobotInterface, Sample
+from altar.server import Outcome, Sample
 
 log = logging.getLogger(__name__)
 
-# --- identity ------------------------------------------------------------------------------
-ROVER_MANUAL = 0
-ROVER_HOLD = 4
-ROVER_AUTO = 10
-SUPPORTED_MODES = (ROVER_MANUAL, ROVER_HOLD, ROVER_AUTO)
-#: param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces a disarm (ArduPilot's magic number).
-FORCE_DISARM = 21196
-CAPABILITIES = (
-    mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-)
-#: PROTOCOL_VERSION (id 300) is not in pymavlink 2.4.50's dialects: encoded by protocol_version.py.
-PROTOCOL_VERSION_ID = 300
 
 # --- streams -------------------------------------------------------------------------------
 DEFAULT_RATES_HZ: dict[int, float] = {
@@ -73,75 +66,6 @@ STREAMABLE = (
 )
 REQUESTABLE = (*STREAMABLE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, PROTOCOL_VERSION_ID)
 
-# --- missions ------------------------------------------------------------------------------
-#: A missing mission item is asked for again after this many wall seconds, this many times.
-UPLOAD_RETRY_S = 1.0
-UPLOAD_RETRIES = 5
-GLOBAL_FRAMES = frozenset(
-    {
-        mav.MAV_FRAME_GLOBAL,
-        mav.MAV_FRAME_GLOBAL_INT,
-        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-    }
-)
-_ADD_REFUSED_TO_MISSION = {0x03: mav.MAV_MISSION_INVALID_PARAM5_X, 0x06: mav.MAV_MISSION_NO_SPACE}
-
-_SENSORS_PRESENT = (
-    mav.MAV_SYS_STATUS_SENSOR_GPS
-    | mav.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mav.MAV_SYS_STATUS_AHRS
-    | mav.MAV_SYS_STATUS_SENSOR_BATTERY
-    | mav.MAV_SYS_STATUS_PREARM_CHECK
-)
-_GPS_FIX_TYPE = {
-    0: mav.GPS_FIX_TYPE_3D_FIX,
-    1: mav.GPS_FIX_TYPE_DGPS,
-    2: mav.GPS_FIX_TYPE_RTK_FLOAT,
-    3: mav.GPS_FIX_TYPE_RTK_FIXED,
-}
-_UINT16_UNKNOWN = 65535
-
-
-class MavRobot(RobotInterface, Protocol):
-    """What the MAVLink vehicle needs beyond the MCC server's robot interface."""
-
-    def gps_fix(self) -> GpsPosition | None:
-        """The antenna's latest fix (for GPS_RAW_INT), None before the first."""
-        ...
-
-    def cursor(self) -> int:
-        """The route cursor: the index of the active segment's start waypoint."""
-        ...
-
-    def select_segment(self, index: int) -> None:
-        """Put the cursor on segment `index` (clamped to the route)."""
-        ...
-
-
-@dataclass(frozen=True, slots=True)
-class Send:
-    """A message for one link (the shell packs it with that link's codec and signing)."""
-
-    link: Hashable
-    msg: Any
-
-
-@dataclass(slots=True)
-class _Upload:
-    count: int
-    items: list[tuple[float, float]]
-    next_seq: int
-    int_items: bool
-    asked_wall_s: float
-    retries: int = 0
-
-
-GcsKey = tuple[str, int, int, Hashable]
-
 
 def _link_key(link: Hashable) -> tuple[str, Hashable]:
     return ("link", link)
@@ -151,10 +75,6 @@ def _text(value: Any) -> str:
     if isinstance(value, bytes):
         return value.split(b"\0", 1)[0].decode("ascii", "replace")
     return str(value).split("\0", 1)[0]
-
-
-def _deg_e7(value_deg: float) -> int:
-    return round(value_deg * 1e7)
 
 
 class MavlinkVehicle:
@@ -185,9 +105,26 @@ class MavlinkVehicle:
         self._protocol_version = on_protocol_version
         #: RTCM reassembled from GPS_RTCM_DATA goes here (the runtime's forwarder).
         self._on_rtcm = on_rtcm
+        self.telemetry = Telemetry(
+            robot,
+            sysid=sysid,
+            rover_mode=self.rover_mode,
+            armed=lambda: self.session.armed,
+            home=self._home_or_origin,
+            current_seq=self.current_seq,
+            protocol_version=on_protocol_version,
+        )
         self._rtcm: dict[GcsKey, RtcmReassembler] = {}
         self._links: list[Hashable] = []
-        self._uploads: dict[GcsKey, _Upload] = {}
+        self.missions = MissionTransfer(
+            robot,
+            session,
+            text=self._refuse_text,
+            commanding=self._commanding,
+            items=self.mission_items,
+            current_seq=self.current_seq,
+            route_changed=self._route_changed,
+        )
         #: In ALTAR's mode 2, the rover mode reported: HOLD (standing) unless MANUAL was asked.
         self._manual_selected = False
         self._home: tuple[float, float] | None = None
@@ -225,7 +162,7 @@ class MavlinkVehicle:
 
     def _forget_gcs(self, gcs: GcsKey) -> None:
         self.session.leave(gcs)
-        self._uploads.pop(gcs, None)
+        self.missions.forget(gcs)
         self._rtcm.pop(gcs, None)
 
     # --- the rover's view of the robot ----------------------------------------------------
@@ -237,15 +174,18 @@ class MavlinkVehicle:
             return ROVER_HOLD
         return ROVER_MANUAL  # manual driving, or ALTAR's calibration mode (driven by hand)
 
-    def _guidance(self) -> GuidanceStatus | None:
-        s = self.robot.latest(SensorId.GUIDANCE)
-        return s.status if s is not None and isinstance(s.status, GuidanceStatus) else None
-
     def _pose(self) -> tuple[Sample, PoseStatus] | None:
-        s = self.robot.latest(SensorId.POSE)
-        if s is None or not isinstance(s.status, PoseStatus):
-            return None
-        return s, s.status
+        return latest_pose(self.robot)
+
+    def build(self, msgid: int, t_s: float) -> Any | None:
+        """The message `msgid` now, None if there is nothing fresh to say."""
+        return self.telemetry.build(msgid, t_s)
+
+    def health(self, t_s: float) -> int:
+        return self.telemetry.health(t_s)
+
+    def _mission_current(self) -> Any:
+        return self.telemetry.mission_current()
 
     def mission_items(self) -> list[tuple[float, float]]:
         """Item 0 (home), then the robot's route after its merge."""
@@ -297,7 +237,7 @@ class MavlinkVehicle:
             if last is not None and wall_s - last > self.session.link_timeout_s:
                 log.info("MAVLink ground station %s:%s silent: forgotten", gcs[1], gcs[2])
                 self._forget_gcs(gcs)
-        out += self._retry_uploads(wall_s)
+        out += self.missions._retry_uploads(wall_s)
         if self.robot.mode() != Mode.MANUAL:
             self._manual_selected = False
         if self._home is None:
@@ -337,167 +277,6 @@ class MavlinkVehicle:
             self._last_current = current
             out += self._broadcast(self._mission_current())
         return out
-
-    # --- message builders -----------------------------------------------------------------
-    def build(self, msgid: int, t_s: float) -> Any | None:
-        """The message `msgid` now, None if there is nothing fresh to say."""
-        boot_ms = int(t_s * 1000) & 0xFFFFFFFF
-        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
-            return self._heartbeat()
-        if msgid == mav.MAVLINK_MSG_ID_SYS_STATUS:
-            return self._sys_status(t_s)
-        if msgid == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            pose = self._fresh_pose(t_s)
-            if pose is None:
-                return None
-            p = pose
-            hdg = math.radians(p.heading_deg)
-            return mav.MAVLink_global_position_int_message(
-                boot_ms,
-                _deg_e7(p.lat_deg),
-                _deg_e7(p.lon_deg),
-                0,
-                0,
-                round(p.speed_mps * math.cos(hdg) * 100),
-                round(p.speed_mps * math.sin(hdg) * 100),
-                0,
-                round(p.heading_deg * 100) % 36000,
-            )
-        if msgid == mav.MAVLINK_MSG_ID_GPS_RAW_INT:
-            g = self.robot.gps_fix()
-            if g is None:
-                return mav.MAVLink_gps_raw_int_message(
-                    int(t_s * 1e6), mav.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, *([_UINT16_UNKNOWN] * 4), 0
-                )
-            return mav.MAVLink_gps_raw_int_message(
-                int(g.t_rx_s * 1e6),  # time since boot: the robot clock at reception
-                _GPS_FIX_TYPE.get(g.position_mode, mav.GPS_FIX_TYPE_NO_FIX),
-                _deg_e7(g.lat_deg),
-                _deg_e7(g.lon_deg),
-                0,
-                _UINT16_UNKNOWN,
-                _UINT16_UNKNOWN,
-                round(g.speed_mps * 100),
-                round(g.course_deg * 100) % 36000,
-                g.satellites,
-            )
-        if msgid == mav.MAVLINK_MSG_ID_ATTITUDE:
-            pose = self._fresh_pose(t_s)
-            if pose is None:
-                return None
-            yaw = math.remainder(math.radians(pose.heading_deg), math.tau)
-            yaw_rate = 0.0
-            d = self.robot.latest(SensorId.DIFFERENTIAL)
-            if d is not None and isinstance(d.status, DifferentialStatus):
-                yaw_rate = -d.status.angular_radps  # NED: positive clockwise
-            return mav.MAVLink_attitude_message(boot_ms, 0.0, 0.0, yaw, 0.0, 0.0, yaw_rate)
-        if msgid == mav.MAVLINK_MSG_ID_BATTERY_STATUS:
-            b = self.robot.latest(SensorId.BATTERY)
-            pct = (
-                b.status.remaining_percent
-                if b is not None and isinstance(b.status, BatteryStatus)
-                else -1
-            )
-            return mav.MAVLink_battery_status_message(
-                0, 0, 0, 32767, [_UINT16_UNKNOWN] * 10, -1, -1, -1, pct
-            )
-        if msgid == mav.MAVLINK_MSG_ID_HOME_POSITION:
-            lat, lon = self._home_or_origin()
-            return mav.MAVLink_home_position_message(
-                _deg_e7(lat), _deg_e7(lon), 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
-            )
-        if msgid == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            return mav.MAVLink_extended_sys_state_message(
-                mav.MAV_VTOL_STATE_UNDEFINED, mav.MAV_LANDED_STATE_ON_GROUND
-            )
-        if msgid == mav.MAVLINK_MSG_ID_MISSION_CURRENT:
-            return self._mission_current()
-        if msgid == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return mav.MAVLink_autopilot_version_message(
-                CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid
-            )
-        if msgid == PROTOCOL_VERSION_ID and self._protocol_version is not None:
-            return self._protocol_version()
-        return None
-
-    def _fresh_pose(self, t_s: float) -> PoseStatus | None:
-        pose = self._pose()
-        if pose is None or t_s - pose[0].t_s > pose[0].max_age_s:
-            return None
-        return pose[1]
-
-    def _heartbeat(self) -> Any:
-        mode = self.rover_mode()
-        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self.session.armed:
-            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
-        if mode == ROVER_AUTO:
-            base |= mav.MAV_MODE_FLAG_AUTO_ENABLED | mav.MAV_MODE_FLAG_GUIDED_ENABLED
-        elif mode == ROVER_MANUAL:
-            base |= mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        g = self._guidance()
-        if g is not None and g.flags & GuidanceFlag.SAFETY_STOP:
-            state = mav.MAV_STATE_CRITICAL
-        elif self.session.armed:
-            state = mav.MAV_STATE_ACTIVE
-        else:
-            state = mav.MAV_STATE_STANDBY
-        return mav.MAVLink_heartbeat_message(
-            mav.MAV_TYPE_GROUND_ROVER, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base, mode, state, 3
-        )
-
-    def health(self, t_s: float) -> int:
-        """SYS_STATUS health bits: GPS (RTK fixed), compass (calibrated), position estimate,
-        battery (not low), motors (no safety stop), pre-arm (all of these)."""
-        g = self._guidance()
-        flags = g.flags if g is not None else 0
-        health = 0
-        if flags & GuidanceFlag.RTK_FIXED:
-            health |= mav.MAV_SYS_STATUS_SENSOR_GPS
-        if flags & GuidanceFlag.HEADING_CALIBRATED:
-            health |= mav.MAV_SYS_STATUS_SENSOR_3D_MAG
-        if self._fresh_pose(t_s) is not None:
-            health |= mav.MAV_SYS_STATUS_AHRS
-        if not flags & GuidanceFlag.SAFETY_STOP:
-            health |= mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-        b = self.robot.latest(SensorId.BATTERY)
-        if b is not None and isinstance(b.status, BatteryStatus) and b.status.state != 3:
-            health |= mav.MAV_SYS_STATUS_SENSOR_BATTERY
-        ready = _SENSORS_PRESENT & ~mav.MAV_SYS_STATUS_PREARM_CHECK
-        if health & ready == ready:
-            health |= mav.MAV_SYS_STATUS_PREARM_CHECK
-        return health
-
-    def _sys_status(self, t_s: float) -> Any:
-        b = self.robot.latest(SensorId.BATTERY)
-        pct = -1
-        if b is not None and isinstance(b.status, BatteryStatus):
-            pct = b.status.remaining_percent
-        return mav.MAVLink_sys_status_message(
-            _SENSORS_PRESENT,
-            _SENSORS_PRESENT,
-            self.health(t_s),
-            0,
-            _UINT16_UNKNOWN,
-            -1,
-            pct,
-            0,
-            0,
-            0,
-            0,
-            0,
-            0,
-        )
-
-    def _mission_current(self) -> Any:
-        n = len(self.robot.waypoints())
-        state = mav.MISSION_STATE_NO_MISSION if n == 0 else mav.MISSION_STATE_NOT_STARTED
-        g = self._guidance()
-        if n and g is not None and g.flags & GuidanceFlag.ROUTE_ACTIVE:
-            state = mav.MISSION_STATE_ACTIVE
-        elif n and self.robot.cursor() >= n - 1:
-            state = mav.MISSION_STATE_COMPLETE
-        return mav.MAVLink_mission_current_message(self.current_seq(), n + 1 if n else 0, state)
 
     # --- commands -------------------------------------------------------------------------
     def _ack(self, gcs: GcsKey, command: int, result: int) -> Send:
@@ -749,153 +528,6 @@ class MavlinkVehicle:
         return out
 
     # --- missions -------------------------------------------------------------------------
-    def _mission_ack(self, gcs: GcsKey, result: int, mission_type: int = 0) -> Send:
-        return Send(gcs[3], mav.MAVLink_mission_ack_message(gcs[1], gcs[2], result, mission_type))
-
-    def _request_list(
-        self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
-    ) -> list[Send]:
-        mission_type = int(getattr(msg, "mission_type", 0))
-        count = len(self.mission_items()) if mission_type == mav.MAV_MISSION_TYPE_MISSION else 0
-        # No fence or rally points: their lists are empty (not an error for the GCS).
-        return [
-            Send(gcs[3], mav.MAVLink_mission_count_message(gcs[1], gcs[2], count, mission_type))
-        ]
-
-    def _request_item(
-        self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
-    ) -> list[Send]:
-        mission_type = int(getattr(msg, "mission_type", 0))
-        items = self.mission_items() if mission_type == mav.MAV_MISSION_TYPE_MISSION else []
-        seq = int(msg.seq)
-        if not 0 <= seq < len(items):
-            return [self._mission_ack(gcs, mav.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
-        lat, lon = items[seq]
-        current = 1 if seq == self.current_seq() else 0
-        frame = mav.MAV_FRAME_GLOBAL if seq == 0 else mav.MAV_FRAME_GLOBAL_RELATIVE_ALT
-        if msg.get_type() == "MISSION_REQUEST_INT":
-            item: Any = mav.MAVLink_mission_item_int_message(
-                gcs[1], gcs[2], seq, frame + (0 if seq == 0 else 3), mav.MAV_CMD_NAV_WAYPOINT,
-                current, 1, 0.0, 0.0, 0.0, 0.0, _deg_e7(lat), _deg_e7(lon), 0.0, mission_type,
-            )  # fmt: skip
-        else:
-            item = mav.MAVLink_mission_item_message(
-                gcs[1], gcs[2], seq, frame, mav.MAV_CMD_NAV_WAYPOINT,
-                current, 1, 0.0, 0.0, 0.0, 0.0, lat, lon, 0.0, mission_type,
-            )  # fmt: skip
-        return [Send(gcs[3], item)]
-
-    def _count(self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float) -> list[Send]:
-        mission_type = int(getattr(msg, "mission_type", 0))
-        if mission_type != mav.MAV_MISSION_TYPE_MISSION:
-            return [self._mission_ack(gcs, mav.MAV_MISSION_UNSUPPORTED, mission_type)]
-        why = self._commanding(gcs)
-        if why:
-            return [
-                self._mission_ack(gcs, mav.MAV_MISSION_DENIED),
-                *self._refuse_text(gcs, why),
-            ]
-        count = int(msg.count)
-        if count == 0:
-            self.robot.clear_waypoints()
-            self.session.commanded(gcs, True)
-            return [self._mission_ack(gcs, mav.MAV_MISSION_ACCEPTED)]
-        self._uploads[gcs] = _Upload(count, [], 0, True, wall_s)
-        return [self._ask(gcs, 0)]
-
-    def _ask(self, gcs: GcsKey, seq: int) -> Send:
-        return Send(gcs[3], mav.MAVLink_mission_request_int_message(gcs[1], gcs[2], seq, 0))
-
-    def _item(self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float) -> list[Send]:
-        up = self._uploads.get(gcs)
-        if up is None or int(getattr(msg, "mission_type", 0)) != mav.MAV_MISSION_TYPE_MISSION:
-            return []  # not uploading: a stray or repeated item
-        seq = int(msg.seq)
-        if seq != up.next_seq:
-            return [self._ask(gcs, up.next_seq)]  # a repeat or a gap: ask for the one we need
-        is_int = msg.get_type() == "MISSION_ITEM_INT"
-        scale = 1e-7 if is_int else 1.0
-        lat, lon = float(msg.x) * scale, float(msg.y) * scale
-        if seq > 0:  # item 0 is home: ArduPilot ignores it on upload, so does this robot
-            refusal = self._refuse_item(int(msg.command), int(msg.frame), lat, lon)
-            if refusal is not None:
-                del self._uploads[gcs]
-                code, why = refusal
-                return [
-                    self._mission_ack(gcs, code),
-                    *self._refuse_text(gcs, f"mission item {seq}: {why}"),
-                ]
-            up.items.append((lat, lon))
-        up.next_seq += 1
-        up.asked_wall_s = wall_s
-        up.retries = 0
-        if up.next_seq < up.count:
-            return [self._ask(gcs, up.next_seq)]
-        del self._uploads[gcs]
-        return self._replace_route(gcs, up.items)
-
-    def _refuse_item(
-        self, command: int, frame: int, lat: float, lon: float
-    ) -> tuple[int, str] | None:
-        if command == mav.MAV_CMD_DO_CHANGE_SPEED:
-            return mav.MAV_MISSION_UNSUPPORTED, "DO_CHANGE_SPEED refused: speed is SPEED_SCALE"
-        if command != mav.MAV_CMD_NAV_WAYPOINT:
-            return mav.MAV_MISSION_UNSUPPORTED, f"command {command} unsupported (NAV_WAYPOINT)"
-        if frame not in GLOBAL_FRAMES:
-            return mav.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {frame} is not a global frame"
-        if not (math.isfinite(lat) and MIN_LAT_DEG <= lat <= MAX_LAT_DEG):
-            return mav.MAV_MISSION_INVALID_PARAM5_X, f"latitude {lat!r} outside the UTM domain"
-        if not (math.isfinite(lon) and MIN_LON_DEG <= lon <= MAX_LON_DEG):
-            return mav.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {lon!r} outside the UTM domain"
-        return None
-
-    def _replace_route(self, gcs: GcsKey, points: Sequence[tuple[float, float]]) -> list[Send]:
-        """Upload replaces the route; a waypoint the robot refuses leaves the old route."""
-        old = list(self.robot.waypoints())
-        self.robot.clear_waypoints()
-        for i, (lat, lon) in enumerate(points):
-            outcome = self.robot.add_waypoint(lat, lon)
-            if not outcome.accepted:
-                self.robot.clear_waypoints()
-                for p in old:
-                    self.robot.add_waypoint(*p)
-                code = _ADD_REFUSED_TO_MISSION.get(int(outcome.code), mav.MAV_MISSION_ERROR)
-                return [
-                    self._mission_ack(gcs, code),
-                    *self._refuse_text(gcs, f"mission item {i + 1}: {outcome.reason}"),
-                ]
-        self.session.commanded(gcs, True)
-        self._last_cursor = self.robot.cursor()
-        return [self._mission_ack(gcs, mav.MAV_MISSION_ACCEPTED)]
-
-    def _retry_uploads(self, wall_s: float) -> list[Send]:
-        out: list[Send] = []
-        for gcs, up in list(self._uploads.items()):
-            if wall_s - up.asked_wall_s < UPLOAD_RETRY_S:
-                continue
-            if up.retries >= UPLOAD_RETRIES:
-                del self._uploads[gcs]
-                out.append(self._mission_ack(gcs, mav.MAV_MISSION_OPERATION_CANCELLED))
-                continue
-            up.retries += 1
-            up.asked_wall_s = wall_s
-            out.append(self._ask(gcs, up.next_seq))
-        return out
-
-    def _clear(self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float) -> list[Send]:
-        mission_type = int(getattr(msg, "mission_type", 0))
-        if mission_type in (mav.MAV_MISSION_TYPE_MISSION, mav.MAV_MISSION_TYPE_ALL):
-            why = self._commanding(gcs)
-            if why:
-                return [
-                    self._mission_ack(gcs, mav.MAV_MISSION_DENIED, mission_type),
-                    *self._refuse_text(gcs, why),
-                ]
-            self.robot.clear_waypoints()
-            self._uploads.pop(gcs, None)
-            self._last_cursor = self.robot.cursor()
-        return [self._mission_ack(gcs, mav.MAV_MISSION_ACCEPTED, mission_type)]
-
     def _set_current_msg(
         self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
     ) -> list[Send]:
@@ -904,6 +536,9 @@ class MavlinkVehicle:
             return self._refuse_text(gcs, why)
         self._last_current = None  # MISSION_CURRENT is the answer
         return self._mission_events()
+
+    def _route_changed(self) -> None:
+        self._last_cursor = self.robot.cursor()  # a new route: no items "reached" by it
 
     def _mission_ack_in(
         self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
@@ -948,6 +583,20 @@ def _is_gcs(key: Hashable) -> bool:
 
 
 _Handler = Callable[[MavlinkVehicle, GcsKey, Any, int, float, float], list[Send]]
+
+
+def _missions(name: str) -> _Handler:
+    """A mission message's handler: the vehicle's MissionTransfer method of that name."""
+
+    def handle(
+        v: MavlinkVehicle, gcs: GcsKey, msg: Any, tick: int, w: float, t: float
+    ) -> list[Send]:
+        out: list[Send] = getattr(v.missions, name)(gcs, msg, tick, w, t)
+        return out
+
+    return handle
+
+
 _HANDLERS: dict[str, _Handler] = {
     "COMMAND_LONG": MavlinkVehicle._command_any,
     "COMMAND_INT": MavlinkVehicle._command_any,
@@ -956,13 +605,13 @@ _HANDLERS: dict[str, _Handler] = {
     "PARAM_REQUEST_LIST": MavlinkVehicle._param_list,
     "PARAM_REQUEST_READ": MavlinkVehicle._param_read,
     "PARAM_SET": MavlinkVehicle._param_set,
-    "MISSION_REQUEST_LIST": MavlinkVehicle._request_list,
-    "MISSION_REQUEST_INT": MavlinkVehicle._request_item,
-    "MISSION_REQUEST": MavlinkVehicle._request_item,
-    "MISSION_COUNT": MavlinkVehicle._count,
-    "MISSION_ITEM_INT": MavlinkVehicle._item,
-    "MISSION_ITEM": MavlinkVehicle._item,
-    "MISSION_CLEAR_ALL": MavlinkVehicle._clear,
+    "MISSION_REQUEST_LIST": _missions("_request_list"),
+    "MISSION_REQUEST_INT": _missions("_request_item"),
+    "MISSION_REQUEST": _missions("_request_item"),
+    "MISSION_COUNT": _missions("_count"),
+    "MISSION_ITEM_INT": _missions("_item"),
+    "MISSION_ITEM": _missions("_item"),
+    "MISSION_CLEAR_ALL": _missions("_clear"),
     "MISSION_SET_CURRENT": MavlinkVehicle._set_current_msg,
     "MISSION_ACK": MavlinkVehicle._mission_ack_in,
     "GPS_RTCM_DATA": MavlinkVehicle._rtcm_data,
