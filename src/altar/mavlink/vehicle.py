@@ -451,6 +451,8 @@ class MavlinkVehicle:
     def _manual_control(
         self, gcs: GcsKey, msg: Any, tick: int, wall_s: float, t_s: float
     ) -> list[Send]:
+        if int(msg.target) not in (0, self.sysid):
+            return []  # another vehicle's sticks
         if (
             not self.session.armed
             or not self.session.may_command(gcs)
