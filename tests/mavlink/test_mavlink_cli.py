@@ -218,3 +218,57 @@ def test_mavlink_upload_replaces_and_altar_add_appends_to_one_route():
     for (a_lat, a_lon), (m_lat, m_lon) in zip(altar_view, mav_view[1:], strict=True):
         assert abs(a_lat - m_lat) < 1e-7 and abs(a_lon - m_lon) < 1e-7
     assert abs(altar_view[0][0] - f.to_latlon(0.0, 0.0)[0]) < 1e-7
+
+
+def test_pymavlink_mavutil_sees_an_ardurover_and_drives_its_modes_and_parameters():
+    """mavutil, pymavlink's own ground-station connection, as a script would use it."""
+    from pymavlink import mavutil
+
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "altar",
+            "robot",
+            "--listen",
+            "127.0.0.1:0",
+            "--calibrated",
+            "--mavlink",
+            "udpin:127.0.0.1:0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        line = ""
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and "MAVLink on" not in line:
+            line = proc.stdout.readline().decode()
+        port = int(line.strip().rsplit(":", 1)[1])
+        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+        m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        assert m.wait_heartbeat(timeout=10) is not None
+        mode_at_start = m.flightmode
+        m.arducopter_arm()
+        arm = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        m.set_mode("MANUAL")
+        mode_ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        m.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        m.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        mode_after, armed = m.flightmode, m.motors_armed()
+        m.param_fetch_all()
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and len(m.params) < 11:
+            m.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+        params = dict(m.params)
+        m.close()
+        os.killpg(proc.pid, signal.SIGTERM)
+        assert proc.wait(timeout=15) == 0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert mode_at_start == "HOLD" and mode_after == "MANUAL" and armed
+    assert arm.result == mode_ack.result == mav.MAV_RESULT_ACCEPTED
+    assert params["SPEED_SCALE"] == 1.0 and params["LINK_TIMEOUT"] == 5.0 and len(params) == 11
