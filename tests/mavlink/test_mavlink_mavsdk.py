@@ -46,6 +46,12 @@ def test_mavsdk_finds_reads_uploads_downloads_drives_holds_and_clears(robot_with
                 pos = await _first(tel.subscribe_position())
                 mode = await _first(tel.subscribe_flight_mode())
                 armed_before = await _first(tel.subscribe_armed())
+                gps = await _first(tel.subscribe_gps_info())
+                loop = asyncio.get_running_loop()
+                deadline = loop.time() + 10
+                health = await _first(tel.subscribe_health())
+                while not health.is_global_position_ok and loop.time() < deadline:
+                    health = await _first(tel.subscribe_health())
 
                 mission = MissionRawAsync(system)
                 lat0, lon0 = sc.origin
@@ -85,6 +91,7 @@ def test_mavsdk_finds_reads_uploads_downloads_drives_holds_and_clears(robot_with
                 await mission.clear_mission()
                 cleared = list(robot.runtime.robot.waypoints())
         return (
+            (gps, health),
             identity,
             pos,
             mode,
@@ -103,8 +110,12 @@ def test_mavsdk_finds_reads_uploads_downloads_drives_holds_and_clears(robot_with
             cleared,
         )
 
-    (identity, pos, mode, armed_before, route, down, armed, started, finished, xy, held,
+    (sensors, identity, pos, mode, armed_before, route, down, armed, started, finished, xy, held,
      rover_mode, cleared) = asyncio.run(main())  # fmt: skip
+    gps, health = sensors
+    assert gps.fix_type.name == "RTK_FIXED" and gps.num_satellites > 0
+    assert health.is_global_position_ok and health.is_home_position_ok and health.is_armable
+    assert health.is_magnetometer_calibration_ok  # the heading calibration
     # ArduPilot (MAVSDK's Autopilot.ARDUPILOT = 2), a ground rover (Vehicle.ROVER = 4)
     assert identity == (2, 4)
     assert math.isclose(pos.latitude_deg, sc.origin[0], abs_tol=1e-6)
