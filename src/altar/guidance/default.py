@@ -41,6 +41,8 @@ class PrecisionParams:
     replan_offset_m: float = 0.25
     replan_heading_rad: float = 0.6
     replan_interval_s: float = 0.5
+    #: After a join, its speed is held this far along the line (m).
+    join_settle_m: float = 1.0
     #: A join should end this far before the segment hands over (m).
     join_margin_m: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
@@ -60,6 +62,8 @@ class PrecisionParams:
     #: Final approach: v = stop_gain · distance near the end (1/s), stop within tolerance (m).
     stop_gain_per_s: float = 3.0
     stop_tolerance_m: float = 0.003
+    #: The least speed of the final approach (m/s, × the speed scale).
+    approach_floor_mps: float = 0.05
     #: The speed target is read this far ahead in time (one control cycle) (s).
     speed_lead_s: float = 0.05
     #: Heading errors beyond these start / fully slow the vehicle to turn tightly (rad).
@@ -174,10 +178,12 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         return isinstance(piece, CornerPiece) and piece.corner is self._corner_out
 
-    def _plan_join(
-        self, t: float, est: Estimate, seg: Segment, route: RouteView, scale: float
-    ) -> None:
-        """Plan a path from the pose onto the segment's line (None when already on it)."""
+    def _plan_join(self, t: float, est: Estimate, seg: Segment, route: RouteView) -> None:
+        """Plan a path from the pose onto the segment's line (None when already on it).
+
+        With the learnt yaw-rate scale, not the conservative one corners are planned with: a
+        join starts where the skid is least known, and a vehicle that turns wider than planned
+        is re-planned from where it stands."""
         self._replanned_t = t
         along = (est.x_m - seg.start[0]) * math.cos(seg.direction_rad) + (
             est.y_m - seg.start[1]
@@ -200,7 +206,7 @@ class PrecisionGuidance:
             seg.start,
             seg.direction_rad,
             limit - along,
-            scale,
+            _yaw_scales(est, self.params)[0],
             route.speed_scale,
             self.params.limits,
             self.params.join,
@@ -251,7 +257,7 @@ class PrecisionGuidance:
         self._piece, self._s = 0, (s if on_out else 0.0)
         if not carried:
             # A first segment, a resume or a route changed under the vehicle: join from the pose.
-            self._plan_join(t, est, seg, route, plan_scale)
+            self._plan_join(t, est, seg, route)
 
     def _set_out(
         self, t: float, seg: Segment, nxt: Segment | None, plan_scale: float, speed_scale: float
@@ -329,6 +335,10 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         if isinstance(piece, CornerPiece):
             v = min(v, self._corner_speed_at(piece, self._s + lead, plan_scale))
+        elif self._join is not None and self._piece == 1 and self._s < p.join_settle_m:
+            # Hold the join's speed a little onto the line: leaving the turn's small errors
+            # behind at the join speed, not while speeding up to the top speed.
+            v = min(v, self._join.speed_mps)
         for j in range(self._piece + 1, len(self._pieces)):
             pj = self._pieces[j]
             if isinstance(pj, CornerPiece):
@@ -374,7 +384,7 @@ class PrecisionGuidance:
             or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
         ) and t_s - self._replanned_t >= p.replan_interval_s:
             # Far off the path (pushed, or a route changed): a new join from here.
-            self._plan_join(t_s, estimate, seg, route, plan_scale)
+            self._plan_join(t_s, estimate, seg, route)
             pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]
 
@@ -413,6 +423,10 @@ class PrecisionGuidance:
         omega_true = max(-w_cap, min(w_cap, omega_true))
 
         v = self._speed_target(estimate, seg, route, plan_scale)
+        if seg.is_last:
+            # Creep on at least this fast to the end: a slope's drift (which the wheels do not
+            # see) must not hold the vehicle short of it for ever.
+            v = max(v, p.approach_floor_mps * route.speed_scale)
         # A large heading error (a start facing away): slow down to turn tightly.
         big = abs(err)
         if big > p.slow_heading_error_rad:
