@@ -272,3 +272,49 @@ def test_pymavlink_mavutil_sees_an_ardurover_and_drives_its_modes_and_parameters
     assert mode_at_start == "HOLD" and mode_after == "MANUAL" and armed
     assert arm.result == mode_ack.result == mav.MAV_RESULT_ACCEPTED
     assert params["SPEED_SCALE"] == 1.0 and params["LINK_TIMEOUT"] == 5.0 and len(params) == 11
+
+
+def test_hold_stands_and_auto_resumes_at_the_cursor():
+    from altar.geo import LocalFrame
+    from altar.runtime.simulated import default_scenario
+
+    sc = default_scenario()
+    f = LocalFrame.at(*sc.origin)
+    route = [(0.0, 0.0), (6.0, 0.0), (6.0, 6.0), (0.0, 6.0)]
+
+    async def main():
+        async with mavlink_robot(scenario=sc) as robot:
+            rt = robot.runtime
+            g = Gcs(mavlink_port(robot))
+            g.heartbeat()
+            await g.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            await g.upload([(16, 6, *f.to_latlon(x, y)) for x, y in route])
+            await g.command(mav.MAV_CMD_MISSION_START)
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + 30
+            while loop.time() < deadline and rt.planner.route.cursor < 1:
+                g.heartbeat()
+                await asyncio.sleep(0.05)
+            held = await g.set_mode(4)
+            cursor_held = rt.planner.route.cursor
+            deadline = loop.time() + 10
+            while loop.time() < deadline and robot.world.true_speeds()[0] > 0.01:
+                g.heartbeat()
+                await asyncio.sleep(0.05)
+            standing = robot.world.true_speeds()[0] <= 0.01
+            hb = await g.wait_for("HEARTBEAT")
+            resumed = await g.set_mode(10)
+            cursor_resumed = rt.planner.route.cursor
+            deadline = loop.time() + 30
+            while loop.time() < deadline and rt.planner.route.cursor < 3:
+                g.heartbeat()
+                await asyncio.sleep(0.05)
+            cursor_end = rt.planner.route.cursor
+            g.close()
+        return held, cursor_held, standing, hb, resumed, cursor_resumed, cursor_end
+
+    held, cursor_held, standing, hb, resumed, cursor_resumed, cursor_end = asyncio.run(main())
+    assert held == resumed == mav.MAV_RESULT_ACCEPTED
+    assert cursor_held >= 1 and standing and hb.custom_mode == 4
+    assert cursor_resumed == cursor_held  # AUTO takes up the route where it stood
+    assert cursor_end == 3
