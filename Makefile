@@ -7,7 +7,9 @@ STAMP := $(VENV)/.installed
 CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src/altar/control \
         src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure \
         src/altar/study/distribution.py src/altar/study/sampler.py src/altar/study/tomlfile.py \
-        src/altar/study/summary.py
+        src/altar/study/summary.py \
+        src/altar/mission/session.py src/altar/rtk/rtcm.py src/altar/rtk/fragments.py \
+        src/altar/rtk/age.py
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
 
@@ -30,7 +32,8 @@ lint: venv
 # are tolerated there.
 SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
         src/altar/sim src/altar/drivers src/altar/dashboard src/altar/mission \
-        src/altar/study src/altar/cli/study_cmd.py
+        src/altar/study src/altar/cli/study_cmd.py \
+        src/altar/mavlink src/altar/rtk
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
@@ -60,6 +63,7 @@ bench: venv
 # the MCC server on loopback. A few minutes on 2 cores; not part of `make test`.
 fuzz: venv
 	$(BIN)/python -m bench.fuzz
+	$(BIN)/python -m bench.fuzz_mavlink
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .mypy_cache .ruff_cache out

@@ -106,6 +106,7 @@ class SystemErrorCode(IntEnum):
     SAFETY_STOP = 0x08
     #: (ext, v1.1) Configuration suspect: the suspected setting is in Diagnostics `suspect`.
     CONFIG_SUSPECT = 0x0A
+    RTK_CORRECTIONS_LOST = 0x0C  # v1.1
 
 
 SYSTEM_ERROR_MEANINGS: dict[int, str] = {
@@ -118,6 +119,7 @@ SYSTEM_ERROR_MEANINGS: dict[int, str] = {
     0x07: "unknown command type or header from this client (connection closed)",
     0x08: "safety stop taken",
     0x0A: "configuration suspect (see Diagnostics 'suspect')",
+    0x0C: "RTK corrections lost (none forwarded for the configured timeout)",
 }
 
 

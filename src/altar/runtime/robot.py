@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from altar.geo import heading_rad_to_compass_deg
 from altar.protocol import (
@@ -60,6 +61,9 @@ class OnboardRobot:
         self._listener: Callable[[SystemErrorCode], None] | None = None
         self._anchor: tuple[float, float, float, float, float, float] | None = None
         topics.system_error.subscribe(self._forward_error)
+        #: The RTCM forwarder (altar.rtk.forwarder.RtcmForwarder), set by the runtime: the
+        #: correction age and "flowing" bit of Diagnostics.
+        self.corrections: Any = None
 
     # --- commands -----------------------------------------------------------------------
     def mode(self) -> Mode:
@@ -99,7 +103,12 @@ class OnboardRobot:
 
     # --- statuses -----------------------------------------------------------------------
     def diagnostics(self) -> DiagnosticsStatus:
-        return diagnostics_status(self.controller.health)
+        c = self.corrections
+        if c is None:
+            return diagnostics_status(self.controller.health)
+        return diagnostics_status(
+            self.controller.health, corrections_flowing=c.flowing(), correction_age_s=c.age_s()
+        )
 
     def latest(self, sensor: SensorId) -> Sample | None:
         stale = STALE_S.get(sensor, 1.0)

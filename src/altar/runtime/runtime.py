@@ -15,9 +15,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
-from altar.control.failsafe import FailsafeParams
+from altar.control.failsafe import FailsafeParams, StopReason
 from altar.estimation.calibration import (
     CalibrationError,
     CompassCalibration,
@@ -27,6 +28,10 @@ from altar.estimation.calibration import (
 from altar.estimation.estimator import Estimator
 from altar.estimation.passthrough import PassthroughEstimator
 from altar.guidance.registry import make_controller
+from altar.mavlink.config import MavlinkConfig
+from altar.mission.session import MissionSession
+from altar.rtk.forwarder import RtcmForwarder
+from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.clock import Clock
 from altar.runtime.controller_node import ControllerConfig, ControllerNode
 from altar.runtime.planner_node import PlannerConfig, WaypointPlannerNode
@@ -82,6 +87,12 @@ class RuntimeConfig:
     #: "hold" stops the robot, "continue" finishes the route and then stops.
     link_timeout_s: float = 5.0
     link_loss: str = "hold"
+    #: The MAVLink 2 endpoint (docs/mavlink.md); None or no URLs: none.
+    mavlink: MavlinkConfig | None = None
+    #: RTK corrections (docs/rtk.md): the NTRIP client's settings (None: none), and how long
+    #: without a forwarded RTCM frame means corrections lost (0x0C).
+    ntrip: NtripConfig | None = None
+    correction_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
         from altar.estimation.select import ESTIMATORS
@@ -151,7 +162,14 @@ class Runtime:
             config.vehicle,
         )
         self.robot = OnboardRobot(self.topics, self.planner, self.controller)
+        #: One control rule for every ground station (the MCC server and the MAVLink endpoint).
+        self.session = MissionSession(config.link_timeout_s)
         self.server: MccServer | None = None
+        self.mavlink: Any = None  # altar.mavlink.endpoint.MavlinkEndpoint once started
+        #: RTCM from NTRIP and GPS_RTCM_DATA to the GPS port (the launcher sets `.write`).
+        self.rtcm = RtcmForwarder(clock.now, config.correction_timeout_s)
+        self.robot.corrections = self.rtcm  # Diagnostics: correction age, flags bit2
+        self.ntrip: Any = None  # altar.rtk.ntrip.NtripClient once started
         self.before_control: Callable[[float], None] | None = None
         self.ticks = 0
         self._stop = asyncio.Event()
@@ -171,6 +189,14 @@ class Runtime:
 
         c = self.config
         require_tls_for(c.listen_host, c.tls_dir, c.insecure)
+        if c.mavlink is not None:
+            from altar.mavlink.config import require_signing_for
+
+            require_signing_for(c.mavlink, c.insecure)
+            if c.mavlink.urls and c.mavlink.signing_key_file is not None:
+                from altar.mavlink.signing import read_key
+
+                read_key(c.mavlink.signing_key_file)  # a bad key fails before anything opens
 
     async def start_server(self) -> MccServer:
         c = self.config
@@ -187,21 +213,79 @@ class Runtime:
             clock=self.clock.now,
             time_scale=self.clock.time_scale,
             ssl=ssl_context,
+            session=self.session,
+            wall=self.wall,
         )
         await self.server.start()
+        await self.start_mavlink()
+        await self.start_ntrip()
         return self.server
+
+    async def start_mavlink(self) -> None:
+        """The MAVLink endpoint on the same session as the MCC server (if configured)."""
+        m = self.config.mavlink
+        if m is None or not m.urls or self.mavlink is not None:
+            return
+        from altar.mavlink.endpoint import MavlinkEndpoint
+        from altar.mavlink.onboard import OnboardMavRobot, error_name, onboard_params
+        from altar.mavlink.protocol_version import ProtocolVersionMessage
+        from altar.mavlink.vehicle import MavlinkVehicle
+
+        robot = OnboardMavRobot(self)
+        v = self.config.vehicle
+        vehicle = MavlinkVehicle(
+            robot,
+            self.session,
+            params=onboard_params(self),
+            sysid=m.sysid,
+            max_linear_mps=v.max_wheel_speed_mps,
+            max_angular_radps=v.measured_max_yaw_rate_radps,
+            on_protocol_version=ProtocolVersionMessage,
+            on_rtcm=lambda data: self.rtcm.feed("mavlink", data),
+        )
+        endpoint = MavlinkEndpoint(
+            vehicle, m, clock=self.clock.now, time_scale=self.clock.time_scale, wall=self.wall
+        )
+        await endpoint.start()
+        robot.on_system_error(lambda code: endpoint.send_system_error(code, error_name(code)))
+        self.mavlink = endpoint
+        log.info("MAVLink endpoint on %s", ", ".join(str(u) for u in m.urls))
+
+    async def close_mavlink(self) -> None:
+        """Stop the MAVLink endpoint and the NTRIP client (both end with the servers)."""
+        if self.mavlink is not None:
+            await self.mavlink.close()
+            self.mavlink = None
+        if self.ntrip is not None:
+            await self.ntrip.stop()
+            self.ntrip = None
+
+    async def start_ntrip(self) -> None:
+        """The NTRIP client, when [ntrip] is configured: its RTCM goes to the forwarder."""
+        n = self.config.ntrip
+        if n is None or self.ntrip is not None:
+            return
+        from altar.rtk.ntrip import NtripClient
+
+        self.ntrip = NtripClient(n, lambda data: self.rtcm.feed("ntrip", data), self._gga)
+        self.ntrip.start()
+
+    def _gga(self) -> bytes | None:
+        """The robot's position as a GGA sentence for the caster (VRS casters need one)."""
+        from altar.rtk.gga import format_gga
+
+        g = self.topics.gps_position.latest
+        if g is None:
+            return None
+        return format_gga(g.lat_deg, g.lon_deg, g.position_mode, g.satellites, time.time())
 
     def _watch_link(self) -> None:
         """The link-loss failsafe: the controlling MCC silent (or gone) for link_timeout_s of
         wall time is lost; control is released to the next client and, in auto, the robot
         holds (or finishes the route). In manual the 0.5 s dead-man has already stopped it."""
-        server = self.server
-        if server is None:
+        silent = self.session.check_link(self.wall())
+        if silent is None:
             return
-        silent = server.controller_silent_s()
-        if silent is None or silent <= self.config.link_timeout_s:
-            return
-        server.release_control()
         log.warning("MCC link lost: no packet for %.1f s; control released", silent)
         if self.controller.mode == MODE_AUTO:
             self.controller.link_lost(finish_route=self.config.link_loss == "continue")
@@ -225,6 +309,10 @@ class Runtime:
                 await asyncio.sleep(0)
                 self.controller.step()
                 self._watch_link()
+                if self.rtcm.check_lost():
+                    log.warning("RTK corrections lost: none forwarded for %.0f s",
+                                self.config.correction_timeout_s)  # fmt: skip
+                    self.controller.raise_alert(StopReason.RTK_CORRECTIONS_LOST)
                 self.ticks += 1
                 next_wall += wall_period
                 delay = next_wall - time.monotonic()

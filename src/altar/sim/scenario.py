@@ -61,6 +61,10 @@ class SensorSettings:
     #: (robot time s, step s): the robot's clock jumps by step at that time (an NTP step).
     gps_clock_steps: tuple[tuple[float, float], ...] = ()
 
+    #: The receiver falls to RTK float this long after the last CRC-valid 1005 or MSM frame
+    #: written to it; None: corrections assumed present (version 1).
+    rtcm_timeout_s: float | None = None
+
 
 @dataclass(frozen=True, slots=True)
 class SlipPatch:
@@ -366,6 +370,9 @@ def _sensors(r: _Reader, data: Any) -> SensorSettings:
             g.get("amplitude_deg", dg.amplitude_deg), "sensors.degauss.amplitude_deg"
         )
         kw["degauss"] = Degauss(period, duration, amplitude)
+    if "rtcm_timeout_s" in s:
+        where = "sensors.rtcm_timeout_s"
+        kw["rtcm_timeout_s"] = r.number(s["rtcm_timeout_s"], where, _positive, "> 0")
     return SensorSettings(**{**_fields(d), **kw})
 
 

@@ -338,6 +338,9 @@
       : `yaw ${d.yaw_rate_scale.toFixed(3)}, speed ${d.speed_scale.toFixed(3)}`);
     set("d-suspect", d.configuration_suspect ? `${d.suspect_name} (check the configuration)` : "none");
     $("d-suspect").className = d.configuration_suspect ? "bad" : "good";
+    set("d-rtcm", d.correction_age_s === null ? "none"
+      : `${d.correction_age_s.toFixed(1)} s old${d.corrections_flowing ? "" : " (lost)"}`);
+    $("d-rtcm").className = d.correction_age_s === null ? "" : d.corrections_flowing ? "good" : "bad";
   }
 
   // ------------------------------------------------------------------ controls
