@@ -84,9 +84,12 @@ class Scenario:
     sensors: SensorSettings = field(default_factory=SensorSettings)
     vehicle: VehicleSettings = field(default_factory=VehicleSettings)
     source: str = "<scenario>"
+    #: [field]: the field file's plan (altar.fieldwork.scenario.FieldRun), None without one.
+    field: Any = field(default=None, compare=False, repr=False)
 
 
 _TOP_KEYS = {
+    "field",
     "name",
     "origin",
     "waypoints",
@@ -174,9 +177,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
             r.number(o["lon"], "origin.lon", lambda v: -180 <= v <= 180, "in [-180, 180]"),
         )
 
-    if ("waypoints" in top) == ("waypoints_geo" in top):
+    field_run = None
+    if "field" in top:
+        field_run, waypoints, origin = _field(r, top, origin)
+    elif ("waypoints" in top) == ("waypoints_geo" in top):
         raise r.fail("waypoints", "give exactly one of waypoints (ENU m) or waypoints_geo")
-    if "waypoints" in top:
+    elif "waypoints" in top:
         raw = top["waypoints"]
         if not isinstance(raw, list) or len(raw) < 2:
             raise r.fail("waypoints", f"must be a list of at least two [x, y] pairs, got {raw!r}")
@@ -229,7 +235,26 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         sensors=_sensors(r, top.get("sensors", {})),
         vehicle=_vehicle(r, top.get("vehicle", {})),
         source=source,
+        field=field_run,
     )
+
+
+def _field(
+    r: _Reader, top: Mapping[str, Any], origin: tuple[float, float] | None
+) -> tuple[Any, tuple[tuple[float, float], ...], tuple[float, float]]:
+    """[field]: waypoints planned from a field file; origin defaults to its first vertex."""
+    from altar.fieldwork.scenario import FieldTableError, parse_field_table
+
+    if "waypoints" in top or "waypoints_geo" in top:
+        raise r.fail("waypoints", "a scenario with [field] plans its waypoints; give neither")
+    scale = top.get("speed_scale", 1.0)
+    try:
+        run = parse_field_table(
+            top["field"], r.source, origin, scale if isinstance(scale, int | float) else 1.0
+        )
+    except FieldTableError as e:
+        raise r.fail(e.key, e.problem) from None
+    return run, run.plan.waypoints, run.origin
 
 
 def _facing(waypoints: tuple[tuple[float, float], ...]) -> float:

@@ -8,6 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 COLUMNS = ("t", "x", "y", "heading", "v", "omega", "v_left", "v_right", "segment", "mode")
+#: With a scenario's [field], the log gains a last column: the sample is working (0/1), from the
+#: plan's geometry (fieldwork/simfield.py), never from the controller. Readers take both headers.
+FIELD_COLUMNS = (*COLUMNS, "working")
 
 
 @dataclass(slots=True)
@@ -24,6 +27,8 @@ class Trajectory:
     v_right: list[float] = field(default_factory=list)
     segment: list[int] = field(default_factory=list)
     mode: list[int] = field(default_factory=list)
+    #: The `working` column, present only for field scenarios (None: not written).
+    working: list[int] | None = None
 
     def append(
         self,
@@ -58,7 +63,8 @@ class Trajectory:
 
     def write_to(self, f: io.TextIOBase | io.StringIO) -> None:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(COLUMNS)
+        w.writerow(COLUMNS if self.working is None else FIELD_COLUMNS)
+        extra = [] if self.working is None else [self.working]
         # repr() keeps every float exact, so the log recomputes to the same metrics.
         w.writerows(
             zip(
@@ -72,6 +78,7 @@ class Trajectory:
                 self.v_right,
                 self.segment,
                 self.mode,
+                *extra,
                 strict=True,
             )
         )
@@ -83,14 +90,21 @@ class Trajectory:
         with open(path, newline="", encoding="ascii") as f:
             reader = csv.reader(f)
             header = next(reader, None)
-            if header is None or tuple(header) != COLUMNS:
-                raise ValueError(f"{path}: header must be {','.join(COLUMNS)}, got {header!r}")
+            if header is None or tuple(header) not in (COLUMNS, FIELD_COLUMNS):
+                raise ValueError(
+                    f"{path}: header must be {','.join(COLUMNS)}[,working], got {header!r}"
+                )
+            width = len(header)
+            if width == len(FIELD_COLUMNS):
+                tr.working = []
             for n, row in enumerate(reader, start=2):
-                if len(row) != len(COLUMNS):
-                    raise ValueError(f"{path}:{n}: expected {len(COLUMNS)} cells, got {len(row)}")
+                if len(row) != width:
+                    raise ValueError(f"{path}:{n}: expected {width} cells, got {len(row)}")
                 try:
                     t, x, y, h, v, w, vl, vr = (float(c) for c in row[:8])
                     tr.append(t, x, y, h, v, w, vl, vr, int(row[8]), int(row[9]))
+                    if tr.working is not None:
+                        tr.working.append(int(row[10]))
                 except ValueError:
                     raise ValueError(f"{path}:{n}: a cell is not numeric: {row!r}") from None
         return tr

@@ -1,0 +1,261 @@
+"""Coverage accounting: what a trajectory covered, missed, overlapped and trod, against its plan.
+
+Everything is computed from a trajectory (the true one in the simulator, the logged one on a
+robot) and the plan's geometry, never from what the controller reports:
+- working samples: those whose geometric segment (simulation.md's membership) is a row or a
+  headland pass; a working *pass* is a run of consecutive working samples;
+- the implement's strip: width W, centred, square to the path, swept over each pass;
+- overlap: the area inside ≥ 2 distinct passes, minus the same area of the plan itself (its passes
+  swept along the polyline with the same membership rule), in percentage points of the field;
+- the body: the vehicle's rectangle (length × width) at every sample near or over the boundary;
+- crop trodden: the true wheel strips (each tyre's width, centred at ± half the track) outside the
+  same strips swept along the plan's polyline, within the field, counted on a 0.02 m raster.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Polygon, box
+from shapely.geometry.base import BaseGeometry
+
+from altar.field.plan import WORKING_KINDS, FieldPlan
+from altar.planning.route import RouteParams
+from altar.planning.segments import change_segment_distance, next_angle
+from altar.vehicle.params import VehicleParams
+
+XY = tuple[float, float]
+
+RASTER_M = 0.02
+#: Simplification of the sampled paths before sweeping strips (m): far below the raster.
+SIMPLIFY_M = 0.002
+TILE_M = 4.0
+#: Scoring radius of simulation.md's segment membership (m).
+SCORING_RADIUS_M = 1.02
+
+
+@dataclass(frozen=True, slots=True)
+class Coverage:
+    figures: dict[str, float]
+    covered: BaseGeometry
+    skipped: BaseGeometry
+    overlap: BaseGeometry
+    trodden: BaseGeometry
+    outside: BaseGeometry
+
+
+def _runs(flags: Sequence[bool]) -> list[tuple[int, int]]:
+    out: list[tuple[int, int]] = []
+    i, n = 0, len(flags)
+    while i < n:
+        if flags[i]:
+            j = i
+            while j + 1 < n and flags[j + 1]:
+                j += 1
+            out.append((i, j + 1))
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+def _strip(xs: np.ndarray, ys: np.ndarray, half: float) -> BaseGeometry | None:
+    if len(xs) < 2:
+        return None
+    line = LineString(np.column_stack([xs, ys])).simplify(SIMPLIFY_M)
+    if line.length <= 0.0:
+        return None
+    return line.buffer(half, cap_style="flat", quad_segs=4)
+
+
+def _multi_covered(strips: list[BaseGeometry]) -> BaseGeometry:
+    """Area inside at least two of the strips."""
+    if len(strips) < 2:
+        return Polygon()
+    tree = shapely.STRtree(strips)
+    parts = []
+    for k, s in enumerate(strips):
+        cands = [j for j in tree.query(s) if j < k]
+        if cands:
+            inter = s.intersection(shapely.union_all([strips[j] for j in cands]))
+            if not inter.is_empty:
+                parts.append(inter)
+    return shapely.union_all(parts) if parts else Polygon()
+
+
+def plan_segments_per_point(waypoints: Sequence[XY], step_m: float = 0.05) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray
+]:
+    """The plan's polyline sampled every step_m, with simulation.md's segment membership."""
+    rp = RouteParams()
+    xs: list[float] = []
+    ys: list[float] = []
+    seg: list[int] = []
+    n = len(waypoints) - 1
+    for i in range(n):
+        (ax, ay), (bx, by) = waypoints[i], waypoints[i + 1]
+        length = math.hypot(bx - ax, by - ay)
+        if i + 1 < n:
+            change = change_segment_distance(
+                next_angle(waypoints[i], waypoints[i + 1], waypoints[i + 2]),
+                length,
+                SCORING_RADIUS_M,
+                rp.min_change_distance_m,
+            )
+        else:
+            change = 0.0
+        m = max(1, math.ceil(length / step_m))
+        for j in range(m):
+            s = length * j / m
+            xs.append(ax + (bx - ax) * s / length)
+            ys.append(ay + (by - ay) * s / length)
+            seg.append(i if length - s > change else i + 1)
+    if n >= 0 and waypoints:
+        xs.append(waypoints[-1][0])
+        ys.append(waypoints[-1][1])
+        seg.append(max(n - 1, 0))
+    return np.asarray(xs), np.asarray(ys), np.asarray(seg)
+
+
+def _passes(
+    xs: np.ndarray, ys: np.ndarray, working: Sequence[bool], half: float
+) -> list[BaseGeometry]:
+    out = []
+    for a, b in _runs(working):
+        s = _strip(xs[a:b], ys[a:b], half)
+        if s is not None:
+            out.append(s)
+    return out
+
+
+def _wheel_lines(
+    xs: np.ndarray, ys: np.ndarray, hs: np.ndarray, offset: float, half_tyre: float
+) -> BaseGeometry:
+    parts = []
+    for sign in (1.0, -1.0):
+        wx = xs - sign * np.sin(hs) * offset
+        wy = ys + sign * np.cos(hs) * offset
+        s = _strip(wx, wy, half_tyre)
+        if s is not None:
+            parts.append(s)
+    return shapely.union_all(parts) if parts else Polygon()
+
+
+def raster_area(geom: BaseGeometry, cell_m: float = RASTER_M) -> float:
+    """Area of the cells of a cell_m grid (anchored at the origin) whose centres lie in geom."""
+    if geom.is_empty:
+        return 0.0
+    x0, y0, x1, y1 = geom.bounds
+    count = 0
+    tx = np.arange(math.floor(x0 / TILE_M) * TILE_M, x1, TILE_M)
+    ty = np.arange(math.floor(y0 / TILE_M) * TILE_M, y1, TILE_M)
+    tiles = [box(a, b, a + TILE_M, b + TILE_M) for a in tx for b in ty]
+    pieces = shapely.intersection(geom, np.asarray(tiles, dtype=object))
+    cells = round(TILE_M / cell_m)
+    offs = (np.arange(cells) + 0.5) * cell_m
+    for tile, piece in zip(tiles, pieces, strict=True):
+        if piece.is_empty or piece.area <= 0.0:
+            continue
+        bx, by = tile.bounds[0], tile.bounds[1]
+        gx, gy = np.meshgrid(bx + offs, by + offs)
+        shapely.prepare(piece)
+        count += int(np.count_nonzero(shapely.contains_xy(piece, gx.ravel(), gy.ravel())))
+    return count * cell_m * cell_m
+
+
+def _body_outside(
+    field: Polygon,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    hs: np.ndarray,
+    vehicle: VehicleParams,
+) -> BaseGeometry:
+    reach = math.hypot(vehicle.length_m / 2.0, vehicle.width_m / 2.0)
+    pts = shapely.points(xs, ys)
+    near = (shapely.distance(pts, field.boundary) < reach + 0.01) | ~shapely.contains_xy(
+        field, xs, ys
+    )
+    idx = np.nonzero(near)[0]
+    if len(idx) == 0:
+        return Polygon()
+    hl, hw = vehicle.length_m / 2.0, vehicle.width_m / 2.0
+    c, s = np.cos(hs[idx]), np.sin(hs[idx])
+    x, y = xs[idx], ys[idx]
+    corners = []
+    for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
+        corners.append(np.column_stack([x + c * a - s * b, y + s * a + c * b]))
+    rings = np.stack(corners, axis=1)
+    bodies = shapely.polygons(rings)
+    return shapely.union_all(bodies).difference(field)
+
+
+def coverage(
+    plan: FieldPlan,
+    t: Sequence[float],
+    x: Sequence[float],
+    y: Sequence[float],
+    heading: Sequence[float],
+    segment: Sequence[int],
+    vehicle: VehicleParams,
+    speed: Sequence[float] | None = None,
+) -> Coverage:
+    """The coverage figures of a trajectory whose samples carry their geometric segment."""
+    field = plan.field
+    half = plan.width_m / 2.0
+    xs, ys, hs = np.asarray(x, float), np.asarray(y, float), np.asarray(heading, float)
+    working = [plan.is_working(int(k)) for k in segment]
+    strips = _passes(xs, ys, working, half)
+    covered = (shapely.union_all(strips) if strips else Polygon()).intersection(field)
+    multi = _multi_covered(strips).intersection(field)
+
+    pxs, pys, pseg = plan_segments_per_point(plan.waypoints)
+    p_working = [plan.is_working(int(k)) for k in pseg]
+    plan_multi = _multi_covered(_passes(pxs, pys, p_working, half)).intersection(field)
+
+    offset = vehicle.track_width_m / 2.0
+    half_tyre = vehicle.tire_width_m / 2.0
+    true_w = _wheel_lines(xs, ys, hs, offset, half_tyre)
+    line = LineString(plan.waypoints)
+    plan_w = line.buffer(offset + half_tyre, cap_style="flat", quad_segs=4).difference(
+        line.buffer(max(offset - half_tyre, 1e-6), cap_style="flat", quad_segs=4)
+    )
+    trodden = true_w.difference(plan_w).intersection(field)
+    outside = _body_outside(field, xs, ys, hs, vehicle)
+
+    field_m2 = float(field.area)
+    dist = float(np.sum(np.hypot(np.diff(xs), np.diff(ys)))) if len(xs) > 1 else 0.0
+    ts = np.asarray(t, float)
+    dt = np.diff(ts) if len(ts) > 1 else np.zeros(0)
+    w_arr = np.asarray(working[:-1], bool) if len(working) > 1 else np.zeros(0, bool)
+    moving = np.ones_like(w_arr)
+    if speed is not None and len(speed) > 1:
+        v = np.abs(np.asarray(speed, float)[:-1])
+        moving = v > 0.01
+    work_s = float(np.sum(dt[w_arr & moving]))
+    turn_s = float(np.sum(dt[~w_arr & moving]))
+    figures = {
+        "field_m2": field_m2,
+        "coverage_ratio": float(covered.area) / field_m2 if field_m2 > 0 else 0.0,
+        "skipped_m2": max(0.0, field_m2 - float(covered.area)),
+        "overlap_pp": 100.0 * (float(multi.area) - float(plan_multi.area)) / field_m2,
+        "outside_m2": float(outside.area),
+        "crop_trodden_m2": raster_area(trodden),
+        "distance_m": dist,
+        "work_time_s": work_s,
+        "turn_time_s": turn_s,
+    }
+    return Coverage(
+        figures=figures,
+        covered=covered,
+        skipped=field.difference(covered),
+        overlap=multi,
+        trodden=trodden,
+        outside=outside,
+    )
+
+
+__all__ = ["WORKING_KINDS", "Coverage", "coverage", "plan_segments_per_point", "raster_area"]

@@ -1,0 +1,98 @@
+"""Route orders of the rows of one cell (Fields2Cover's idea of a swath order, our construction).
+
+Rows are indexed 0..n-1 across the cell. An order is a permutation; a turn between rows i and j
+has a headland leg |i - j| row spacings long.
+- boustrophedon: 0, 1, 2, ... (every turn jumps one row).
+- skip:K (snake = skip:2): every turn jumps at least K rows. Rows are taken in blocks of 2K (the
+  last block holds the remainder, 2K..4K-1 rows): within a block the order alternates between its
+  two halves (b+K, b, b+K+1, b+1, ...), so the vehicle works the block on the way out and back
+  without ever turning into a neighbouring row. The blocks' boundaries keep the ≥ K jump too.
+"""
+
+from __future__ import annotations
+
+
+def parse_pattern(text: str) -> tuple[str, int]:
+    """'boustrophedon' → ('boustrophedon', 1); 'snake' → ('skip', 2); 'skip:K' → ('skip', K);
+    'auto' → ('auto', 0). Raises ValueError naming the text."""
+    t = text.strip().lower()
+    if t == "boustrophedon":
+        return "boustrophedon", 1
+    if t == "snake":
+        return "skip", 2
+    if t == "auto":
+        return "auto", 0
+    if t.startswith("skip:"):
+        try:
+            k = int(t[5:])
+        except ValueError:
+            k = 0
+        if k >= 1:
+            return ("boustrophedon", 1) if k == 1 else ("skip", k)
+    raise ValueError(f"pattern {text!r} is not boustrophedon, snake, skip:K (K ≥ 1) or auto")
+
+
+def pattern_name(kind: str, k: int) -> str:
+    if kind == "boustrophedon" or k == 1:
+        return "boustrophedon"
+    return "snake" if k == 2 else f"skip:{k}"
+
+
+def _block_order(start: int, size: int, k: int, prev: int | None) -> list[int]:
+    """A Hamiltonian path over start..start+size-1 whose steps are all ≥ k (and ≥ k from prev).
+
+    Depth-first with the shortest admissible step first; blocks are small (< 4k rows).
+    """
+    rows = list(range(start, start + size))
+    best: list[int] = []
+
+    def dfs(path: list[int], left: set[int]) -> bool:
+        nonlocal best
+        if not left:
+            best = list(path)
+            return True
+        last = path[-1]
+        for j in sorted(left, key=lambda r: (abs(r - last), r)):
+            if abs(j - last) >= k:
+                path.append(j)
+                left.remove(j)
+                if dfs(path, left):
+                    return True
+                left.add(j)
+                path.pop()
+        return False
+
+    firsts = [r for r in rows if prev is None or abs(r - prev) >= k]
+    firsts.sort(key=lambda r: (abs(r - (start + k)), r))
+    for f in firsts:
+        if dfs([f], set(rows) - {f}):
+            return best
+    return []
+
+
+def row_order(n: int, kind: str, k: int) -> list[int] | None:
+    """The visiting order of n rows, or None when the pattern cannot keep every jump ≥ k
+    (fewer than 2k rows: then every order has a short jump)."""
+    if n <= 0:
+        return []
+    if kind == "boustrophedon" or k <= 1:
+        return list(range(n))
+    if n == 1:
+        return [0]
+    if n < 2 * k:
+        return None
+    order: list[int] = []
+    b = 0
+    while b < n:
+        size = 2 * k if n - b >= 4 * k else n - b
+        part = _block_order(b, size, k, order[-1] if order else None)
+        if not part:
+            return None
+        order += part
+        b += size
+    return order
+
+
+def min_jump(order: list[int]) -> int:
+    """Smallest |i - j| between consecutive rows (0 for fewer than two rows)."""
+    return min((abs(a - b) for a, b in zip(order, order[1:], strict=False)), default=0)

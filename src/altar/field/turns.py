@@ -1,0 +1,76 @@
+"""What the vehicle needs for a headland turn, from the vehicle parameters and the corner planner.
+
+A turn between two rows is the row's end, a headland leg, and the next row's start: two corners of
+about 90°. The default law's corner planner (planning/corner.py) takes at most half of the shorter
+adjacent segment for each corner, so a leg shorter than twice the corner's tangent length has no
+feasible corner; the leg's shortest feasible length sets which row patterns fit (r.3 forbids the
+wheel pairs turning opposite ways, so the vehicle cannot spin on the spot).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+from altar.planning.corner import CornerLimits, plan_corner
+from altar.planning.route import RouteParams
+from altar.planning.segments import change_segment_distance
+from altar.vehicle.params import VehicleParams
+
+#: The yaw-rate scale the default law plans with before it has learnt the skid (its floor).
+PLAN_YAW_SCALE = 0.6
+
+
+@dataclass(frozen=True, slots=True)
+class TurnNeeds:
+    """Lengths (m) a headland turn needs."""
+
+    #: Shortest headland leg whose two 90° corners are both feasible.
+    min_leg_m: float
+    #: How far a row's waypoint lies beyond the worked area: the change-segment distance of a 90°
+    #: corner, so the vehicle is still on the row when its implement crosses the headland's edge,
+    #: or the corner's tangent length, whichever is longer.
+    overrun_m: float
+    #: Reach of the body from its centre (half its diagonal): how far past a path a body may sweep.
+    body_reach_m: float
+    #: Half the body's width: the least distance of a pass from the boundary.
+    body_half_width_m: float
+
+
+def _corner_ok(leg_m: float, limits: CornerLimits, yaw_scale: float) -> float | None:
+    """Tangent length of the worse corner of a U-turn with this leg, or None if one fails."""
+    row = max(20.0, 4.0 * leg_m)
+    a, b, c, d = (0.0, 0.0), (row, 0.0), (row, leg_m), (0.0, leg_m)
+    rp = RouteParams()
+    x1 = change_segment_distance(math.pi / 2, row, rp.turn_radius_m, rp.min_change_distance_m)
+    x2 = change_segment_distance(math.pi / 2, leg_m, rp.turn_radius_m, rp.min_change_distance_m)
+    c1 = plan_corner(a, b, c, x1, yaw_scale, 1.0, limits, 0.5 * leg_m)
+    c2 = plan_corner(b, c, d, x2, yaw_scale, 1.0, limits, 0.5 * leg_m)
+    if c1 is None or c2 is None:
+        return None
+    return max(c1.tangent_m, c2.tangent_m)
+
+
+@functools.cache
+def turn_needs(vehicle: VehicleParams, limits: CornerLimits | None = None) -> TurnNeeds:
+    lim = limits if limits is not None else CornerLimits()
+    # Coarse steps, then fine ones back from the first feasible leg.
+    leg = 0.25
+    tangent = _corner_ok(leg, lim, PLAN_YAW_SCALE)
+    while tangent is None and leg < 20.0:
+        leg += 0.25
+        tangent = _corner_ok(leg, lim, PLAN_YAW_SCALE)
+    while leg > 0.3:
+        shorter = _corner_ok(leg - 0.05, lim, PLAN_YAW_SCALE)
+        if shorter is None:
+            break
+        leg, tangent = leg - 0.05, shorter
+    rp = RouteParams()
+    x_row = change_segment_distance(math.pi / 2, 1e9, rp.turn_radius_m, rp.min_change_distance_m)
+    return TurnNeeds(
+        min_leg_m=round(leg, 2),
+        overrun_m=max(x_row, tangent or 0.0) + 0.05,
+        body_reach_m=math.hypot(vehicle.length_m / 2.0, vehicle.width_m / 2.0),
+        body_half_width_m=vehicle.width_m / 2.0,
+    )
