@@ -3,8 +3,8 @@
 The construction, after Fields2Cover's stages (headlands → swaths at the best angle → route order
 → turns), with this project's vehicle and corner planner:
 1. Headland passes are rings inside the boundary: pass k's centre line is the boundary offset
-   inwards by d0 + k·W, where d0 = max(W/2, half the body's width) keeps the first pass's body
-   inside the boundary. Holes (obstacles) get their rings too.
+   inwards by d0 + k·W, where d0 = max(W/2, the body's sweep in a corner) keeps the first pass's
+   body inside the boundary (turns.py). Holes (obstacles) get their rings too.
 2. The area inside the headlands (the boundary offset by d0 + (N-1)·W + W/2) is cut by parallel
    lines W apart at the row angle; concave fields and holes split a line into several rows.
    Rows are grouped into cells: consecutive lines with the same number of overlapping pieces.
@@ -123,7 +123,9 @@ def _math_dir(angle_deg: float) -> float:
 def _row_offsets(ymin: float, ymax: float, width: float) -> np.ndarray:
     """Centre lines W apart covering [ymin, ymax], centred so the overhang is equal both sides."""
     h = ymax - ymin
-    n = max(1, math.ceil(h / width - 1e-9))
+    # A millimetre of slack: a field a hair wider than n rows gets n rows, not n + 1 lying on
+    # its edges.
+    n = max(1, math.ceil((h - 1e-3) / width))
     first = ymin + (h - n * width) / 2.0 + width / 2.0
     return first + width * np.arange(n)
 
@@ -291,7 +293,9 @@ class _Space:
         return out[::-1]
 
 
-def _ring_points(ring: LineString, start: XY, extra_m: float, step_back: bool) -> list[XY]:
+def _ring_points(
+    ring: LineString, start: XY, extra_m: float, step_back: bool, min_tail_m: float = 0.0
+) -> list[XY]:
     """A closed ring as waypoints from its point nearest `start`, once round plus extra_m."""
     coords = [(float(x), float(y)) for x, y in ring.coords]
     if step_back:
@@ -305,6 +309,12 @@ def _ring_points(ring: LineString, start: XY, extra_m: float, step_back: bool) -
     p0 = line.interpolate(s0)
     out.append((p0.x, p0.y))
     end = s0 + length + extra_m
+    # No short last leg after a corner: a corner needs half its legs (turns.py).
+    vertex = [float(c) + lap for lap in (0.0, length) for c in cum[1:]]
+    before = max((v for v in vertex if v <= end), default=end)
+    after = min((v for v in vertex if v > end), default=math.inf)
+    if end - before < min_tail_m:
+        end = min(before + min_tail_m, after - 1e-3) if after - before > min_tail_m else before
     lap = 0.0
     while True:
         for s, c in zip(cum[1:], coords[1:], strict=True):
@@ -323,7 +333,7 @@ def _plan_with(
     field: Polygon, req: PlanRequest, vehicle: VehicleParams, needs: TurnNeeds, passes: int
 ) -> tuple[FieldPlan | None, str]:
     w = req.width_m
-    d0 = max(w / 2.0, needs.body_half_width_m)
+    d0 = max(w / 2.0, needs.corner_sweep_m)
     depth = d0 + (passes - 1) * w + w / 2.0 if passes > 0 else d0 - w / 2.0
     inner = field.buffer(-depth, quad_segs=4) if depth > 0 else field
     if inner.is_empty or inner.area < w * MIN_ROW_M:
@@ -442,11 +452,7 @@ def _plan_with(
             todo.remove(ring)
             simple = ring.simplify(0.02)
             ring = simple if isinstance(simple, LineString) and len(simple.coords) >= 4 else ring
-            # Lead in obliquely: join the ring some way ahead, so the step across is not a
-            # square jog narrower than the corner planner needs.
-            s_near = ring.project(Point(b.here))
-            ahead = ring.interpolate((s_near + needs.min_leg_m + 2 * w) % ring.length)
-            pts = _ring_points(ring, (ahead.x, ahead.y), seam, False)
+            pts = _ring_entry(ring, b, needs.min_leg_m, seam)
             rings.append(tuple(pts))
             for p in space.path(b.here, pts[0]):
                 if not space.clear(b.here, p):
@@ -481,6 +487,50 @@ def _plan_with(
     return plan, ""
 
 
+def _angle(ax: float, ay: float, bx: float, by: float) -> float:
+    return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
+
+
+def _ring_entry(ring: LineString, b: _Builder, min_leg: float, seam: float) -> list[XY]:
+    """Waypoints round a ring, entered where the transit from here turns by at most 90° at both
+    ends (a sharper turn would leave the row early and skip its end) and is long enough for the
+    corner planner; the ring's direction is the one the transit meets more squarely."""
+    here = b.here
+    prev = b.points[-2] if len(b.points) >= 2 else None
+    ux, uy = (here[0] - prev[0], here[1] - prev[1]) if prev is not None else (0.0, 0.0)
+    best: tuple[float, XY, bool] | None = None
+    n = max(8, int(ring.length / 0.5))
+    vertices = [ring.project(Point(c)) for c in ring.coords]
+    for i in range(n):
+        s = ring.length * i / n
+        gap_fwd = min((v - s for v in vertices if v > s), default=ring.length - s)
+        gap_back = min((s - v for v in vertices if v < s), default=s)
+        p = ring.interpolate(s)
+        q = ring.interpolate((s + 0.2) % ring.length)
+        tx, ty = p.x - here[0], p.y - here[1]
+        d = math.hypot(tx, ty)
+        if d < min_leg:
+            continue
+        turn1 = _angle(ux, uy, tx, ty) if prev is not None else 0.0
+        if turn1 > math.pi / 2 + 1e-6:
+            continue
+        for back in (False, True):
+            if (gap_back if back else gap_fwd) < min_leg / 2.0:
+                continue  # a corner right after the entry would have no room
+            rx, ry = (q.x - p.x, q.y - p.y) if not back else (p.x - q.x, p.y - q.y)
+            turn2 = _angle(tx, ty, rx, ry)
+            if turn2 > math.pi / 2 + 1e-6:
+                continue
+            cost = d + 5.0 * (turn1 + turn2)
+            if best is None or cost < best[0]:
+                best = (cost, (p.x, p.y), back)
+    if best is None:
+        s_near = ring.project(Point(here))
+        ahead = ring.interpolate((s_near + min_leg) % ring.length)
+        return _ring_points(ring, (ahead.x, ahead.y), seam, False, min_leg)
+    return _ring_points(ring, best[1], seam, best[2], min_leg)
+
+
 def _turn_inside(space: _Space, legs: list[XY]) -> bool:
     return bool(space.field.contains(LineString(legs).buffer(space.reach, quad_segs=4)))
 
@@ -488,7 +538,7 @@ def _turn_inside(space: _Space, legs: list[XY]) -> bool:
 def min_headland_passes(req: PlanRequest, needs: TurnNeeds) -> int:
     """Fewest passes whose headland is deep enough for a square turn (overrun + body reach)."""
     w = req.width_m
-    d0 = max(w / 2.0, needs.body_half_width_m)
+    d0 = max(w / 2.0, needs.corner_sweep_m)
     depth_needed = needs.overrun_m + needs.body_reach_m
     return max(1, math.ceil((depth_needed - d0 - w / 2.0) / w - 1e-9) + 1)
 

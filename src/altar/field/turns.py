@@ -36,6 +36,10 @@ class TurnNeeds:
     body_reach_m: float
     #: Half the body's width: the least distance of a pass from the boundary.
     body_half_width_m: float
+    #: How far the body's corners sweep beyond a 90° corner's lines (the outer front corner
+    #: swings out as the body turns): with the tracking margin, the least distance of the first
+    #: headland pass from the boundary.
+    corner_sweep_m: float = 0.0
 
 
 def _corner_ok(leg_m: float, limits: CornerLimits, yaw_scale: float) -> float | None:
@@ -50,6 +54,29 @@ def _corner_ok(leg_m: float, limits: CornerLimits, yaw_scale: float) -> float | 
     if c1 is None or c2 is None:
         return None
     return max(c1.tangent_m, c2.tangent_m)
+
+
+#: Tracking error allowed for in the clearances (m): r.1's tolerance.
+TRACKING_MARGIN_M = 0.055
+
+
+def corner_sweep(vehicle: VehicleParams, limits: CornerLimits, yaw_scale: float) -> float:
+    """Largest excursion of the body's corners beyond the lines of a 90° left corner at (L, 0)
+    from +x onto +y: past x = L (the exit line) or below y = 0 (the entry line)."""
+    leg = 30.0
+    rp = RouteParams()
+    x1 = change_segment_distance(math.pi / 2, leg, rp.turn_radius_m, rp.min_change_distance_m)
+    c = plan_corner((0.0, 0.0), (leg, 0.0), (leg, leg), x1, yaw_scale, 1.0, limits, leg / 2)
+    if c is None:
+        return vehicle.width_m / 2.0
+    hl, hw = vehicle.length_m / 2.0, vehicle.width_m / 2.0
+    worst = hw
+    for x, y, h in zip(c.xs, c.ys, c.headings, strict=True):
+        ch, sh = math.cos(h), math.sin(h)
+        for a, b in ((hl, hw), (hl, -hw), (-hl, hw), (-hl, -hw)):
+            px, py = x + ch * a - sh * b, y + sh * a + ch * b
+            worst = max(worst, px - leg, -py)
+    return worst
 
 
 @functools.cache
@@ -73,4 +100,6 @@ def turn_needs(vehicle: VehicleParams, limits: CornerLimits | None = None) -> Tu
         overrun_m=max(x_row, tangent or 0.0) + 0.05,
         body_reach_m=math.hypot(vehicle.length_m / 2.0, vehicle.width_m / 2.0),
         body_half_width_m=vehicle.width_m / 2.0,
+        corner_sweep_m=max(corner_sweep(vehicle, lim, ys) for ys in (1.0, PLAN_YAW_SCALE))
+        + TRACKING_MARGIN_M,
     )
