@@ -86,14 +86,16 @@ def run(args: argparse.Namespace) -> int:
             trajectory = Trajectory.read_csv(args.score_log)
         except (OSError, ValueError) as e:
             return _fail(str(e))
-        metrics = score(trajectory, scenario.waypoints, scenario.duration_limit_s).metrics
-        _report(args, scenario, controller, metrics)
+        scored = score(trajectory, scenario.waypoints, scenario.duration_limit_s)
+        _add_field(scenario, trajectory, scored, args.plot)
+        _report(args, scenario, controller, scored.metrics)
         return 0
 
     from altar.sim.run import simulate  # imported late: `altar --help` stays fast
 
     result = simulate(scenario, controller, args.speed_scale, estimator=args.estimator)
     scoring = score(result.trajectory, scenario.waypoints, scenario.duration_limit_s)
+    _add_field(scenario, result.trajectory, scoring, args.plot)
     if args.log:
         try:
             result.trajectory.write_csv(args.log)
@@ -105,6 +107,22 @@ def run(args: argparse.Namespace) -> int:
         write_plots(result, scoring, args.plot)
     _report(args, scenario, controller, scoring.metrics, result.stop_reason)
     return 0
+
+
+def _add_field(scenario: Scenario, tr: Trajectory, scoring: Any, plot: str | None) -> None:
+    """With [field]: segment kinds, the log's working column and the coverage figures
+    (docs/field.md). Always: the log's local frame as "origin"."""
+    scoring.metrics.setdefault("origin", {"lat": scenario.origin[0], "lon": scenario.origin[1]})
+    if scenario.field is None:
+        return
+    from altar.fieldwork.simfield import field_report
+
+    figures, cov = field_report(scenario.field, tr, scoring)
+    scoring.metrics["field"] = figures
+    if plot:
+        from altar.fieldwork.plots import write_coverage_plot
+
+        write_coverage_plot(scenario.field.plan, cov, plot, (tr.x, tr.y))
 
 
 def _mm(value: float | None) -> str:
