@@ -118,7 +118,9 @@ def _request(args: argparse.Namespace, start: tuple[float, float] | None) -> Pla
         pattern=args.pattern,
         start_xy=start,
         max_waypoints=PlannerConfig().capacity,
-        max_waypoint_distance_m=max_d if max_d is not None else PlannerConfig().max_waypoint_distance_m,
+        max_waypoint_distance_m=max_d
+        if max_d is not None
+        else PlannerConfig().max_waypoint_distance_m,
     )
 
 
@@ -186,8 +188,9 @@ def run_plan(args: argparse.Namespace) -> int:
         print(
             f"{args.field}: {plan.field_m2 / 1e4:.3f} ha, {len(plan.rows)} rows at "
             f"{plan.angle_deg:.1f}° ({plan.pattern}), {plan.headland_passes} headland passes, "
-            f"{len(plan.waypoints)} waypoints, {est.distance_m:.0f} m, work {est.work_time_s / 60:.1f}"
-            f" min + turns {est.turn_time_s / 60:.1f} min at up to {est.speed_mps:g} m/s"
+            f"{len(plan.waypoints)} waypoints, {est.distance_m:.0f} m, "
+            f"work {est.work_time_s / 60:.1f} min + turns {est.turn_time_s / 60:.1f} min "
+            f"at up to {est.speed_mps:g} m/s"
         )
     return 0
 
@@ -212,5 +215,9 @@ def run_cover(args: argparse.Namespace) -> int:
         from altar.fieldwork.plots import write_coverage_plot
 
         write_coverage_plot(plan, cov, args.plot, (tr.x, tr.y))
-    print(json.dumps({"field": cov.figures, "origin": {"lat": local.origin[0], "lon": local.origin[1]}}))
+    print(
+        json.dumps(
+            {"field": cov.figures, "origin": {"lat": local.origin[0], "lon": local.origin[1]}}
+        )
+    )
     return 0

@@ -134,7 +134,9 @@ def to_local(
     ]:
         lr = shapely.LinearRing(ring)
         if not lr.is_simple:
-            raise FieldError(f"{src}: {what} is self-intersecting ({explain_validity(Polygon(ring))})")
+            raise FieldError(
+                f"{src}: {what} is self-intersecting ({explain_validity(Polygon(ring))})"
+            )
     poly = Polygon(shell, holes)
     if not poly.is_valid:
         raise FieldError(f"{src}: {label}: {explain_validity(poly)}")

@@ -87,9 +87,9 @@ def _multi_covered(strips: list[BaseGeometry]) -> BaseGeometry:
     return shapely.union_all(parts) if parts else Polygon()
 
 
-def plan_segments_per_point(waypoints: Sequence[XY], step_m: float = 0.05) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray
-]:
+def plan_segments_per_point(
+    waypoints: Sequence[XY], step_m: float = 0.05
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The plan's polyline sampled every step_m, with simulation.md's segment membership."""
     rp = RouteParams()
     xs: list[float] = []

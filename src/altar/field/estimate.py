@@ -48,7 +48,9 @@ def _corner_speed(turn_deg: int, change_cm: int, cap_cm: int, speed_scale: float
     return found[0] if found is not None else p.limits.min_wheel_speed_mps * 1.5
 
 
-def _segment_time(length: float, v0: float, v1: float, vmax: float, acc: float, dec: float) -> float:
+def _segment_time(
+    length: float, v0: float, v1: float, vmax: float, acc: float, dec: float
+) -> float:
     """Time over a straight from speed v0 to v1, accelerating / decelerating, capped at vmax."""
     # Peak speed where the acceleration and deceleration profiles meet.
     vp2 = (2.0 * acc * dec * length + dec * v0 * v0 + acc * v1 * v1) / (acc + dec)

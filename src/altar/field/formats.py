@@ -247,7 +247,7 @@ def parse_isoxml(text: str, source: str = "<TASKDATA.XML>") -> FieldBoundary:
                 lsg_kind = lsg.attrib.get("A")
                 if kind == "1" and lsg_kind == "1":
                     outers.append(_lsg_ring(lsg, where))
-                elif kind == "1" and lsg_kind == "2" or kind == "6" and lsg_kind == "1":
+                elif (kind == "1" and lsg_kind == "2") or (kind == "6" and lsg_kind == "1"):
                     holes.append(_lsg_ring(lsg, where))
         if len(outers) == 1:
             parts.append(FieldPart(outers[0], tuple(holes)))

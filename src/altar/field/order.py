@@ -11,6 +11,8 @@ has a headland leg |i - j| row spacings long.
 
 from __future__ import annotations
 
+import itertools
+
 
 def parse_pattern(text: str) -> tuple[str, int]:
     """'boustrophedon' → ('boustrophedon', 1); 'snake' → ('skip', 2); 'skip:K' → ('skip', K);
@@ -95,4 +97,4 @@ def row_order(n: int, kind: str, k: int) -> list[int] | None:
 
 def min_jump(order: list[int]) -> int:
     """Smallest |i - j| between consecutive rows (0 for fewer than two rows)."""
-    return min((abs(a - b) for a, b in zip(order, order[1:], strict=False)), default=0)
+    return min((abs(a - b) for a, b in itertools.pairwise(order)), default=0)

@@ -73,7 +73,7 @@ class PlanRequest:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.width_m) and self.width_m > 0.0):
             raise PlanError(f"width {self.width_m!r} m must be a positive number")
-        if self.headland_passes is not None and not 0 <= self.headland_passes:
+        if self.headland_passes is not None and not self.headland_passes >= 0:
             raise PlanError(f"headland passes {self.headland_passes!r} must be ≥ 0")
         if self.angle_deg is not None and not math.isfinite(self.angle_deg):
             raise PlanError(f"angle {self.angle_deg!r} is not a number")
@@ -192,7 +192,7 @@ def _rows_rotated(inner: Polygon, phi: float, width: float) -> tuple[list[list[_
         if not isinstance(g, LineString) or g.is_empty or g.length < MIN_ROW_M:
             continue
         (ax, ay), (bx, _) = g.coords[0], g.coords[-1]
-        k = int(round((ay - ys[0]) / width))
+        k = round((ay - ys[0]) / width)
         k = min(max(k, 0), len(ys) - 1)
         by_line[k].append(_Row(k, float(ys[k]), min(ax, bx), max(ax, bx)))
     for r in by_line:
@@ -210,7 +210,8 @@ def _cells(by_line: list[list[_Row]]) -> list[list[_Row]]:
             open_ = []
             continue
         same = len(rows) == len(open_) and all(
-            min(r.x1, c[-1].x1) - max(r.x0, c[-1].x0) > 0.0 for r, c in zip(rows, open_, strict=True)
+            min(r.x1, c[-1].x1) - max(r.x0, c[-1].x0) > 0.0
+            for r, c in zip(rows, open_, strict=True)
         )
         if same:
             for r, c in zip(rows, open_, strict=True):

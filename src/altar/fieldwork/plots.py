@@ -26,9 +26,14 @@ def _fill(ax: Any, geom: BaseGeometry, colour: str, label: str, alpha: float = 1
         for ring in [g.exterior, *g.interiors]:
             pts = list(ring.coords)
             verts += pts
-            codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(pts) - 2) + [MplPath.CLOSEPOLY]
+            codes += [int(MplPath.MOVETO)] + [int(MplPath.LINETO)] * (len(pts) - 2)
+            codes.append(int(MplPath.CLOSEPOLY))
         patch = PathPatch(
-            MplPath(verts, codes), facecolor=colour, alpha=alpha, lw=0, label=label if first else None
+            MplPath(verts, codes),
+            facecolor=colour,
+            alpha=alpha,
+            lw=0,
+            label=label if first else None,
         )
         ax.add_patch(patch)
         first = False

@@ -39,7 +39,9 @@ def tag_tracking(plan: FieldPlan, tr: Trajectory, scoring: Scoring) -> None:
     settled_sq = 0.0
     settled_n = 0
     wps = plan.waypoints
-    for i, (k, e, scored) in enumerate(zip(scoring.segment, scoring.xte, scoring.scored, strict=True)):
+    for i, (k, e, scored) in enumerate(
+        zip(scoring.segment, scoring.xte, scoring.scored, strict=True)
+    ):
         if not scored or k >= n_seg:
             continue
         ae = abs(e)
@@ -60,7 +62,11 @@ def tag_tracking(plan: FieldPlan, tr: Trajectory, scoring: Scoring) -> None:
     for entry in m.get("segments", []):
         k = entry["segment"]
         entry["kind"] = plan.kinds[k] if k < n_seg else "row"
-        if not entry["acquired"] and entry["max_xte_m"] is not None and entry["kind"] in WORKING_KINDS:
+        if (
+            not entry["acquired"]
+            and entry["max_xte_m"] is not None
+            and entry["kind"] in WORKING_KINDS
+        ):
             max_w = max(max_w, entry["max_xte_m"])
     m["max_xte_m"] = max_w if n else m.get("max_xte_m")
     m["rms_xte_m"] = math.sqrt(sq / n) if n else None

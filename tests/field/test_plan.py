@@ -1,0 +1,103 @@
+"""The planner: headlands, rows, patterns, turns inside the boundary, limits, speed."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import LineString, Polygon, box
+
+from altar.field.boundary import to_local
+from altar.field.estimate import estimate_time
+from altar.field.order import min_jump, row_order
+from altar.field.plan import ROW, TURN, PlanError, PlanRequest, plan_field
+from altar.field.turns import turn_needs
+from altar.fieldwork.files import read_field
+from altar.vehicle.params import ROBUROC4
+
+FIELDS = Path("/work/shared/fields")
+#: A concave (L-shaped) parcel, as the issue asks for one besides the real ones.
+L_SHAPE = Polygon([(0, 0), (60, 0), (60, 20), (25, 20), (25, 50), (0, 50)])
+
+
+@given(st.integers(min_value=4, max_value=60), st.integers(min_value=2, max_value=5))
+@settings(max_examples=60, deadline=None)
+def test_skip_orders_visit_every_row_with_long_jumps(n: int, k: int) -> None:
+    order = row_order(n, "skip", k)
+    if n < 2 * k:
+        assert order is None
+        return
+    assert order is not None
+    assert sorted(order) == list(range(n))
+    assert min_jump(order) >= k
+
+
+def test_rectangle_rows_headlands_and_turns() -> None:
+    field = box(0, 0, 80, 24)
+    plan = plan_field(field, PlanRequest(1.5, angle_deg=90), ROBUROC4)
+    needs = turn_needs(ROBUROC4)
+    assert plan.headland_passes == 2
+    assert len(plan.rows) == 12  # (24 - 2 · 3 m of headland) / 1.5 m
+    ys = sorted({round(a[1], 6) for a, _ in plan.rows})
+    assert all(b - a == pytest.approx(1.5) for a, b in itertools.pairwise(ys))
+    # 1.5 m rows are closer than the 2.2 m the corner planner needs: a skip pattern is chosen.
+    assert needs.min_leg_m > 1.5
+    assert plan.pattern == "snake"
+    w = plan.waypoints
+    for i, kind in enumerate(plan.kinds):
+        if kind == TURN:
+            assert math.dist(w[i], w[i + 1]) >= needs.min_leg_m - 1e-9
+    # The body's reach along every waypoint leg stays inside the boundary (turns and rows).
+    reach = needs.body_half_width_m
+    assert field.contains(LineString(w).buffer(reach))
+    assert plan.kinds.count(ROW) == 12
+
+
+def test_real_parcel_with_holes_and_concave_field() -> None:
+    ee = to_local(read_field(FIELDS / "ee_field_130.wkt"))
+    plan = plan_field(ee.polygon, PlanRequest(1.5), ROBUROC4)
+    assert len(plan.rows) > 100
+    line = LineString(plan.waypoints)
+    holes = [Polygon(r) for r in ee.polygon.interiors]
+    # Every leg stays inside the boundary and off the obstacles, with the body's half width.
+    assert ee.polygon.buffer(1e-6).contains(
+        line.buffer(turn_needs(ROBUROC4).body_half_width_m - 0.01)
+    )
+    assert all(not line.intersects(h) for h in holes)
+    lp = plan_field(L_SHAPE, PlanRequest(1.5, angle_deg=0), ROBUROC4)
+    # North-south rows in an L: the line x = const splits into two cells, not one row over air.
+    assert all(L_SHAPE.contains(LineString([a, b])) for a, b in lp.rows)
+
+
+def test_boustrophedon_refused_when_turns_do_not_fit() -> None:
+    with pytest.raises(PlanError, match="--pattern snake"):
+        plan_field(box(0, 0, 40, 20), PlanRequest(1.5, pattern="boustrophedon"), ROBUROC4)
+    plan = plan_field(box(0, 0, 60, 40), PlanRequest(3.0, pattern="boustrophedon"), ROBUROC4)
+    assert plan.pattern == "boustrophedon"
+
+
+def test_too_small_and_limits() -> None:
+    with pytest.raises(PlanError, match="too small"):
+        plan_field(box(0, 0, 4, 4), PlanRequest(1.0), ROBUROC4)
+    with pytest.raises(PlanError, match="max_waypoint_distance_m"):
+        plan_field(box(0, 0, 80, 24), PlanRequest(1.5, max_waypoint_distance_m=50.0), ROBUROC4)
+    with pytest.raises(PlanError, match="capacity"):
+        plan_field(box(0, 0, 80, 24), PlanRequest(1.5, max_waypoints=10), ROBUROC4)
+
+
+def test_auto_angle_runs_along_the_long_side() -> None:
+    plan = plan_field(box(0, 0, 100, 30), PlanRequest(2.0), ROBUROC4)
+    assert plan.angle_deg in (90.0, 270.0 % 180)  # east-west rows: fewest turns
+
+
+def test_estimate_is_positive_and_splits_work_and_turns() -> None:
+    plan = plan_field(box(0, 0, 80, 24), PlanRequest(1.5, angle_deg=90), ROBUROC4)
+    est = estimate_time(plan.waypoints, plan.kinds, ROBUROC4)
+    assert est.work_time_s > 10 * est.turn_time_s > 0
+    assert est.distance_m == pytest.approx(plan.distance_m)
+    # The straights at top speed bound the work time from below.
+    assert est.work_time_s > est.distance_m * 0.9 / est.speed_mps
