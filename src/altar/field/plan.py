@@ -32,7 +32,7 @@ from shapely.geometry import LineString, MultiLineString, Point, Polygon
 from shapely.prepared import prep
 
 from altar.field.order import parse_pattern, pattern_name, row_order
-from altar.field.turns import TurnNeeds, turn_needs
+from altar.field.turns import TurnNeeds, corner_fits, turn_needs
 from altar.planning.route import RouteParams
 from altar.vehicle.params import VehicleParams
 
@@ -438,29 +438,39 @@ def _plan_with(
         b.to(world(prev.x1 + e, prev.y) if fwd else world(prev.x0 - e, prev.y), ROW)
         here = b.here
 
-    # Headland passes, innermost first; each ring of a pass (exterior, holes) nearest first.
+    # Headland passes: every ring (each pass's exterior and its rings round the holes), next the
+    # one with the cheapest drivable entry from here, innermost first on a tie.
     rings: list[tuple[XY, ...]] = []
     seam = e + w
+    todo: list[LineString] = []
     for kpass in range(passes - 1, -1, -1):
         q = field.buffer(-(d0 + kpass * w), quad_segs=2)
-        todo: list[LineString] = []
         for g in getattr(q, "geoms", [q]):
             if isinstance(g, Polygon) and not g.is_empty:
-                todo.append(LineString(g.exterior.coords))
-                todo += [LineString(r.coords) for r in g.interiors]
-        while todo:
+                for r in [g.exterior, *g.interiors]:
+                    simple = LineString(r.coords).simplify(0.02)
+                    todo.append(simple if len(simple.coords) >= 4 else LineString(r.coords))
+    while todo:
+        entries = [(_ring_entry(r, b, needs.min_leg_m), i) for i, r in enumerate(todo)]
+        found = [(ent[0], i, ent) for ent, i in entries if ent is not None]
+        if found:
+            _, i, (_, start, back) = min(found, key=lambda f: (f[0], f[1]))
+            ring = todo.pop(i)
+            pts = _ring_points(ring, start, seam, back, needs.min_leg_m)
+        else:
+            # No entry turns ≤ 90° with drivable corners: the nearest ring, joined ahead.
             ring = min(todo, key=lambda r: r.distance(Point(b.here)))
             todo.remove(ring)
-            simple = ring.simplify(0.02)
-            ring = simple if isinstance(simple, LineString) and len(simple.coords) >= 4 else ring
-            pts = _ring_entry(ring, b, needs.min_leg_m, seam)
-            rings.append(tuple(pts))
-            for p in space.path(b.here, pts[0]):
-                if not space.clear(b.here, p):
-                    problems.append("transit")
-                b.to(p, TRANSIT)
-            for p in pts[1:]:
-                b.to(p, HEADLAND)
+            s_near = ring.project(Point(b.here))
+            ahead = ring.interpolate((s_near + needs.min_leg_m) % ring.length)
+            pts = _ring_points(ring, (ahead.x, ahead.y), seam, False, needs.min_leg_m)
+        rings.append(tuple(pts))
+        for p in space.path(b.here, pts[0]):
+            if not space.clear(b.here, p):
+                problems.append("transit")
+            b.to(p, TRANSIT)
+        for p in pts[1:]:
+            b.to(p, HEADLAND)
     if problems:
         n_turn = problems.count("turn")
         n_transit = problems.count("transit")
@@ -492,44 +502,55 @@ def _angle(ax: float, ay: float, bx: float, by: float) -> float:
     return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
-def _ring_entry(ring: LineString, b: _Builder, min_leg: float, seam: float) -> list[XY]:
-    """Waypoints round a ring, entered where the transit from here turns by at most 90° at both
-    ends (a sharper turn would leave the row early and skip its end) and is long enough for the
-    corner planner; the ring's direction is the one the transit meets more squarely."""
+def _ring_entry(ring: LineString, b: _Builder, min_leg: float) -> tuple[float, XY, bool] | None:
+    """Where to join a ring from here: (cost, entry point, run it backwards), or None.
+
+    The transit from here must turn by at most 90° at both ends (a sharper turn would leave the
+    row early and skip its end), be at least `min_leg` long, leave `min_leg` before the ring's
+    next vertex, and both its corners must be drivable by the corner planner. Cost: the transit's
+    length plus 2 m per radian turned; candidates every 0.5 m along the ring.
+    """
     here = b.here
     prev = b.points[-2] if len(b.points) >= 2 else None
     ux, uy = (here[0] - prev[0], here[1] - prev[1]) if prev is not None else (0.0, 0.0)
-    best: tuple[float, XY, bool] | None = None
-    n = max(8, int(ring.length / 0.5))
-    vertices = [ring.project(Point(c)) for c in ring.coords]
-    for i in range(n):
-        s = ring.length * i / n
-        gap_fwd = min((v - s for v in vertices if v > s), default=ring.length - s)
-        gap_back = min((s - v for v in vertices if v < s), default=s)
-        p = ring.interpolate(s)
-        q = ring.interpolate((s + 0.2) % ring.length)
-        tx, ty = p.x - here[0], p.y - here[1]
-        d = math.hypot(tx, ty)
-        if d < min_leg:
-            continue
-        turn1 = _angle(ux, uy, tx, ty) if prev is not None else 0.0
-        if turn1 > math.pi / 2 + 1e-6:
-            continue
-        for back in (False, True):
-            if (gap_back if back else gap_fwd) < min_leg / 2.0:
-                continue  # a corner right after the entry would have no room
-            rx, ry = (q.x - p.x, q.y - p.y) if not back else (p.x - q.x, p.y - q.y)
-            turn2 = _angle(tx, ty, rx, ry)
-            if turn2 > math.pi / 2 + 1e-6:
-                continue
-            cost = d + 5.0 * (turn1 + turn2)
-            if best is None or cost < best[0]:
-                best = (cost, (p.x, p.y), back)
-    if best is None:
-        s_near = ring.project(Point(here))
-        ahead = ring.interpolate((s_near + min_leg) % ring.length)
-        return _ring_points(ring, (ahead.x, ahead.y), seam, False, min_leg)
-    return _ring_points(ring, best[1], seam, best[2], min_leg)
+    last_leg = math.hypot(ux, uy)
+    length = ring.length
+    n = max(8, int(length / 0.5))
+    s = np.linspace(0.0, length, n, endpoint=False)
+    pts = shapely.get_coordinates(shapely.line_interpolate_point(ring, s))
+    nxt = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s + 0.2) % length))
+    verts = np.asarray([ring.project(Point(c)) for c in ring.coords[:-1]] + [length])
+    k = np.searchsorted(verts, s, side="right")
+    gap_fwd = verts[np.minimum(k, len(verts) - 1)] - s
+    gap_back = s - verts[np.maximum(k - 1, 0)]
+    t = pts - np.asarray(here)
+    d = np.hypot(t[:, 0], t[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if prev is not None:
+            cos1 = (t[:, 0] * ux + t[:, 1] * uy) / (d * last_leg)
+            turn1 = np.arccos(np.clip(cos1, -1.0, 1.0))
+        else:
+            turn1 = np.zeros(n)
+        r = nxt - pts
+        rl = np.hypot(r[:, 0], r[:, 1])
+        cos2 = (t[:, 0] * r[:, 0] + t[:, 1] * r[:, 1]) / (d * rl)
+    cands: list[tuple[float, int, bool, float]] = []
+    for back in (False, True):
+        turn2 = np.arccos(np.clip(-cos2 if back else cos2, -1.0, 1.0))
+        gap = gap_back if back else gap_fwd
+        ok = (d >= min_leg) & (turn1 <= math.pi / 2 + 1e-6) & (turn2 <= math.pi / 2 + 1e-6)
+        ok &= gap >= min_leg
+        cost = d + 2.0 * (turn1 + turn2)
+        for i in np.nonzero(ok)[0]:
+            cands.append((float(cost[i]), int(i), back, float(turn2[i])))
+    cands.sort()
+    for cost_i, i, back, turn2_i in cands[:200]:
+        gap_i = float(gap_back[i] if back else gap_fwd[i])
+        if corner_fits(float(turn1[i]), 0.5 * min(float(d[i]), last_leg)) and corner_fits(
+            turn2_i, 0.5 * min(float(d[i]), gap_i)
+        ):
+            return cost_i, (float(pts[i, 0]), float(pts[i, 1])), back
+    return None
 
 
 def _turn_inside(space: _Space, legs: list[XY]) -> bool:

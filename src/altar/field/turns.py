@@ -103,3 +103,27 @@ def turn_needs(vehicle: VehicleParams, limits: CornerLimits | None = None) -> Tu
         corner_sweep_m=max(corner_sweep(vehicle, lim, ys) for ys in (1.0, PLAN_YAW_SCALE))
         + TRACKING_MARGIN_M,
     )
+
+
+@functools.cache
+def _fits(turn_deg: int, cap_dm: int) -> bool:
+    rp = RouteParams()
+    turn = math.radians(turn_deg)
+    leg = 40.0
+    a, b = (0.0, 0.0), (leg, 0.0)
+    c = (leg + leg * math.cos(turn), leg * math.sin(turn))
+    change = change_segment_distance(
+        math.pi - turn, cap_dm / 10.0 * 2.0, rp.turn_radius_m, rp.min_change_distance_m
+    )
+    return (
+        plan_corner(a, b, c, change, PLAN_YAW_SCALE, 1.0, CornerLimits(), cap_dm / 10.0) is not None
+    )
+
+
+def corner_fits(turn_rad: float, cap_m: float) -> bool:
+    """Whether the corner planner finds a turn of this angle within cap_m of its corner (at the
+    conservative yaw scale), the angle rounded up to 5° and the room down to 0.1 m."""
+    turn_deg = min(175, 5 * math.ceil(abs(math.degrees(turn_rad)) / 5.0))
+    if turn_deg <= 0:
+        return True
+    return _fits(turn_deg, int(cap_m * 10.0))
