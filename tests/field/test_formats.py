@@ -10,7 +10,7 @@ from altar.field.boundary import FieldError, to_local
 from altar.field.formats import parse_field
 from altar.fieldwork.files import read_field
 
-FIELDS = Path("/work/shared/fields")
+FIELDS = Path(__file__).parent / "data"
 DATA = Path(__file__).parent / "data"
 EE = FIELDS / "ee_field_130.wkt"
 IOWA = FIELDS / "us_iowa_two_cells.geojson"

@@ -19,7 +19,7 @@ from altar.field.turns import turn_needs
 from altar.fieldwork.files import read_field
 from altar.vehicle.params import ROBUROC4
 
-FIELDS = Path("/work/shared/fields")
+FIELDS = Path(__file__).parent / "data"
 #: A concave (L-shaped) parcel, as the issue asks for one besides the real ones.
 L_SHAPE = Polygon([(0, 0), (60, 0), (60, 20), (25, 20), (25, 50), (0, 50)])
 

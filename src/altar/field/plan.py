@@ -449,7 +449,10 @@ def _plan_with(
             if isinstance(g, Polygon) and not g.is_empty:
                 for r in [g.exterior, *g.interiors]:
                     simple = LineString(r.coords).simplify(0.02)
-                    todo.append(simple if len(simple.coords) >= 4 else LineString(r.coords))
+                    ok = isinstance(simple, LineString) and len(simple.coords) >= 4
+                    todo.append(
+                        simple if isinstance(simple, LineString) and ok else LineString(r.coords)
+                    )
     while todo:
         entries = [(_ring_entry(r, b, needs.min_leg_m), i) for i, r in enumerate(todo)]
         found = [(ent[0], i, ent) for ent, i in entries if ent is not None]
@@ -541,8 +544,8 @@ def _ring_entry(ring: LineString, b: _Builder, min_leg: float) -> tuple[float, X
         ok = (d >= min_leg) & (turn1 <= math.pi / 2 + 1e-6) & (turn2 <= math.pi / 2 + 1e-6)
         ok &= gap >= min_leg
         cost = d + 2.0 * (turn1 + turn2)
-        for i in np.nonzero(ok)[0]:
-            cands.append((float(cost[i]), int(i), back, float(turn2[i])))
+        for j in np.nonzero(ok)[0]:
+            cands.append((float(cost[j]), int(j), back, float(turn2[j])))
     cands.sort()
     for cost_i, i, back, turn2_i in cands[:200]:
         gap_i = float(gap_back[i] if back else gap_fwd[i])

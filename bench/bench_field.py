@@ -1,0 +1,140 @@
+"""Field work: planning speed on real and synthetic parcels, and driving a field per controller.
+
+Planning: `plan_field` with `--angle auto` at 0.75 m (the issue's case: a 20 ha field must plan in
+≤ 2 s on this machine), min / median / max of CPU-independent wall time over repeats; the baseline
+is the same field planned at the angle auto chose (ratio = auto / fixed: what the angle search
+costs). Driving: the 80 m × 24 m strip with a 1.5 m implement under seed-route-field's
+disturbances, every controller: coverage, overlap, body outside, crop trodden, field time against
+the planner's estimate (ratio = simulated / estimated).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+from altar.field.boundary import to_local
+from altar.field.plan import PlanRequest, plan_field
+from altar.field.turns import turn_needs
+from altar.fieldwork.files import read_field
+from altar.vehicle.params import ROBUROC4
+from bench.table import print_table
+
+DATA = Path(__file__).resolve().parent.parent / "tests" / "field" / "data"
+FIELDS = [
+    ("rect_20ha.geojson", None),
+    ("us_iowa_two_cells.geojson", 1),
+    ("us_iowa_two_cells.geojson", 2),
+    ("ee_field_130.wkt", None),
+    ("l_shape.geojson", None),
+]
+WIDTH_M = 0.75
+REPEATS = 3
+CONTROLLERS = ("default", "helmsman", "pure_pursuit", "stanley", "rpp")
+
+
+def _time(fn: object) -> list[float]:
+    out = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        fn()  # type: ignore[operator]
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def planning() -> None:
+    turn_needs(ROBUROC4)  # the vehicle's turn needs are computed once per process
+    rows = []
+    for name, part in FIELDS:
+        local = to_local(read_field(DATA / name), part)
+        plan = plan_field(local.polygon, PlanRequest(WIDTH_M), ROBUROC4)
+        auto = _time(lambda poly=local.polygon: plan_field(poly, PlanRequest(WIDTH_M), ROBUROC4))
+        fixed = _time(
+            lambda poly=local.polygon, a=plan.angle_deg: plan_field(
+                poly, PlanRequest(WIDTH_M, angle_deg=a), ROBUROC4
+            )
+        )
+        label = name if part is None else f"{name} part {part}"
+        rows.append(
+            (
+                label,
+                local.area_m2 / 1e4,
+                len(plan.rows),
+                len(plan.waypoints),
+                plan.pattern,
+                plan.headland_passes,
+                min(auto),
+                statistics.median(auto),
+                max(auto),
+                statistics.median(auto) / statistics.median(fixed),
+            )
+        )
+    print_table(
+        f"field planning at {WIDTH_M} m, --angle auto ({REPEATS} repeats; target ≤ 2 s at 20 ha)",
+        (
+            "field",
+            "ha",
+            "rows",
+            "waypoints",
+            "pattern",
+            "passes",
+            "min s",
+            "median s",
+            "max s",
+            "ratio to fixed angle",
+        ),
+        rows,
+    )
+
+
+def driving() -> None:
+    from altar.fieldwork.simfield import field_report
+    from altar.sim.metrics import score
+    from altar.sim.run import simulate
+    from altar.sim.scenario import load_scenario
+
+    sc = load_scenario(DATA / "strip-field.toml")
+    rows = []
+    for ctl in CONTROLLERS:
+        res = simulate(sc, ctl, record_aims=False)
+        scoring = score(res.trajectory, sc.waypoints, sc.duration_limit_s)
+        f, _ = field_report(sc.field, res.trajectory, scoring)
+        sim_t = f["work_time_s"] + f["turn_time_s"]
+        est_t = f["planned"]["work_time_s"] + f["planned"]["turn_time_s"]
+        rows.append(
+            (
+                ctl,
+                100.0 * f["coverage_ratio"],
+                f["overlap_pp"],
+                f["outside_m2"],
+                f["crop_trodden_m2"],
+                sim_t,
+                est_t,
+                sim_t / est_t,
+            )
+        )
+    print_table(
+        "driving the 80 m x 24 m strip, 1.5 m implement, seed-route-field disturbances",
+        (
+            "controller",
+            "coverage %",
+            "overlap pp",
+            "outside m²",
+            "trodden m²",
+            "field time s",
+            "planned s",
+            "ratio sim/plan",
+        ),
+        rows,
+    )
+
+
+def main() -> None:
+    planning()
+    print()
+    driving()
+
+
+if __name__ == "__main__":
+    main()
