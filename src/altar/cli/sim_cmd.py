@@ -159,6 +159,13 @@ def _report(
         f"  r.3 wheel reversals {m['wheel_reversals']} ({ok(m['wheel_reversals'] == 0)}),"
         f" reversing {m['reverse_s']:.2f} s"
     )
+    f = m.get("field")
+    if f is not None:
+        print(
+            f"  field: coverage {100 * f['coverage_ratio']:.2f} %,"
+            f" skipped {f['skipped_m2']:.2f} m², overlap {f['overlap_pp']:+.2f} pp, body outside {f['outside_m2']:.3f} m²,"
+            f" crop trodden {f['crop_trodden_m2']:.2f} m²"
+        )
     for s in m["segments"]:
         state = "acquired" if s["acquired"] else "not acquired"
         print(
