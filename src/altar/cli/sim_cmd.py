@@ -163,7 +163,8 @@ def _report(
     if f is not None:
         print(
             f"  field: coverage {100 * f['coverage_ratio']:.2f} %,"
-            f" skipped {f['skipped_m2']:.2f} m², overlap {f['overlap_pp']:+.2f} pp, body outside {f['outside_m2']:.3f} m²,"
+            f" skipped {f['skipped_m2']:.2f} m², overlap {f['overlap_pp']:+.2f} pp,"
+            f" body outside {f['outside_m2']:.3f} m²,"
             f" crop trodden {f['crop_trodden_m2']:.2f} m²"
         )
     for s in m["segments"]:
