@@ -5,10 +5,12 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 # The pure core: type-checked with mypy --strict.
 CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src/altar/control \
-        src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure \
-        src/altar/field
+        src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
+
+# Field work (docs/field.md): the planner is core, its files, pictures and simulator glue shell.
+CORE += src/altar/field
 
 venv: $(STAMP)
 
@@ -28,8 +30,9 @@ lint: venv
 # The shell is type-checked strictly too; only pyserial, pyproj's and playwright's missing stubs
 # are tolerated there.
 SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
-        src/altar/sim src/altar/drivers src/altar/dashboard \
-        src/altar/fieldwork src/altar/cli/field_cmd.py
+        src/altar/sim src/altar/drivers src/altar/dashboard
+
+SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))

@@ -13,6 +13,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.geo_cmd",
     "altar.cli.bench_cmd",
     "altar.cli.sim_cmd",
+    "altar.cli.field_cmd",
     "altar.cli.demo_cmd",
     "altar.cli.nmea_cmd",
     "altar.cli.calibrate_cmd",
@@ -25,7 +26,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.dashboard_cmd",
     "altar.cli.demo_web_cmd",
     "altar.cli.acceptance_cmd",
-    "altar.cli.field_cmd",
 )
 
 
