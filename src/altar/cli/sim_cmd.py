@@ -110,11 +110,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _add_field(scenario: Scenario, tr: Trajectory, scoring: Any, plot: str | None) -> None:
-    """With [field]: segment kinds, the log's working column and the coverage figures
-    (docs/field.md). Always: the log's local frame as "origin"."""
-    scoring.metrics.setdefault("origin", {"lat": scenario.origin[0], "lon": scenario.origin[1]})
+    """With [field]: segment kinds, the log's working column, the coverage figures and the log's
+    local frame as "origin" (docs/field.md)."""
     if scenario.field is None:
         return
+    scoring.metrics.setdefault("origin", {"lat": scenario.origin[0], "lon": scenario.origin[1]})
     from altar.fieldwork.simfield import field_report
 
     figures, cov = field_report(scenario.field, tr, scoring)
