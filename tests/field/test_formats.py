@@ -96,3 +96,18 @@ def test_unclosed_geojson_and_several_parts() -> None:
         parse_field(geo, "x.geojson")
     with pytest.raises(FieldError, match="--part"):
         to_local(read_field(IOWA))
+
+
+def test_files_on_disk_any_format(tmp_path: Path) -> None:
+    outer, hole = _closed(SQUARE), _closed(HOLE)
+    (tmp_path / "TASKDATA.XML").write_bytes(_isoxml(outer, hole).encode("utf-8"))
+    (tmp_path / "f.kml").write_text(_kml(outer, [hole]), encoding="utf-8")
+    a = to_local(read_field(tmp_path / "TASKDATA.XML"))
+    b = to_local(read_field(tmp_path / "f.kml"))
+    assert a.polygon.area == pytest.approx(b.polygon.area, rel=1e-9)
+    assert len(a.polygon.interiors) == 1
+    with pytest.raises(FieldError, match="cannot read"):
+        read_field(tmp_path / "missing.geojson")
+    (tmp_path / "x.txt").write_text("hello")
+    with pytest.raises(FieldError, match="not a known field format"):
+        read_field(tmp_path / "x.txt")

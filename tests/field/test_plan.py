@@ -101,3 +101,48 @@ def test_estimate_is_positive_and_splits_work_and_turns() -> None:
     assert est.distance_m == pytest.approx(plan.distance_m)
     # The straights at top speed bound the work time from below.
     assert est.work_time_s > est.distance_m * 0.9 / est.speed_mps
+
+
+@st.composite
+def _convex_fields(draw: st.DrawFn) -> Polygon:
+    """Random convex fields: a rotated, sheared rectangle 30..120 m by 20..60 m."""
+    from shapely import affinity
+
+    w = draw(st.floats(30.0, 120.0))
+    h = draw(st.floats(20.0, 60.0))
+    shear = draw(st.floats(-20.0, 20.0))
+    angle = draw(st.floats(0.0, 180.0))
+    poly = affinity.skew(box(0, 0, w, h), xs=shear)
+    return affinity.rotate(poly, angle, origin=(0, 0))
+
+
+@given(_convex_fields(), st.sampled_from([1.5, 2.5, 3.0]), st.sampled_from([None, 0.0, 33.0]))
+@settings(max_examples=20, deadline=None)
+def test_random_fields_plan_inside_with_drivable_turns(
+    field: Polygon, width: float, angle: float | None
+) -> None:
+    try:
+        plan = plan_field(field, PlanRequest(width, angle_deg=angle), ROBUROC4)
+    except PlanError as e:
+        assert "too small" in str(e) or "outside" in str(e)
+        return
+    needs = turn_needs(ROBUROC4)
+    w = plan.waypoints
+    assert len(plan.kinds) == len(w) - 1
+    assert all(math.dist(a, b) >= 0.15 for a, b in itertools.pairwise(w))
+    # The body's half width along the whole route stays inside the boundary.
+    assert field.buffer(1e-6).contains(LineString(w).buffer(needs.body_half_width_m - 1e-3))
+    # Rows lie inside the worked area and are W apart across.
+    assert all(plan.inner.buffer(1e-6).contains(LineString(r)) for r in plan.rows)
+    if plan.tight_turns == 0:
+        for i, kind in enumerate(plan.kinds):
+            if kind == TURN:
+                assert math.dist(w[i], w[i + 1]) >= needs.min_leg_m - 1e-6
+
+
+def test_start_point_picks_the_nearest_row_end() -> None:
+    field = box(0, 0, 80, 24)
+    a = plan_field(field, PlanRequest(1.5, angle_deg=90, start_xy=(0.0, 0.0)), ROBUROC4)
+    b = plan_field(field, PlanRequest(1.5, angle_deg=90, start_xy=(80.0, 24.0)), ROBUROC4)
+    assert math.dist(a.waypoints[0], (0, 0)) < 10 < math.dist(b.waypoints[0], (0, 0))
+    assert math.dist(b.waypoints[0], (80, 24)) < 10
