@@ -14,6 +14,7 @@ robot) and the plan's geometry, never from what the controller reports:
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -34,6 +35,8 @@ RASTER_M = 0.02
 #: Simplification of the sampled paths before sweeping strips (m): far below the raster.
 SIMPLIFY_M = 0.002
 TILE_M = 4.0
+#: Strips are swept in chunks this long (m), shorter than any headland ring.
+CHUNK_M = 20.0
 #: Scoring radius of simulation.md's segment membership (m).
 SCORING_RADIUS_M = 1.02
 
@@ -64,12 +67,24 @@ def _runs(flags: Sequence[bool]) -> list[tuple[int, int]]:
 
 
 def _strip(xs: np.ndarray, ys: np.ndarray, half: float) -> BaseGeometry | None:
+    """The implement's strip over one pass, swept in chunks of about CHUNK_M: a buffer of a line
+    that closes on itself (a headland ring run on past its start) would fill the ring's inside."""
     if len(xs) < 2:
         return None
-    line = LineString(np.column_stack([xs, ys])).simplify(SIMPLIFY_M)
-    if line.length <= 0.0:
+    step = np.hypot(np.diff(xs), np.diff(ys))
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    if s[-1] <= 0.0:
         return None
-    return line.buffer(half, cap_style="flat", quad_segs=4)
+    cuts = np.searchsorted(s, np.arange(0.0, s[-1], CHUNK_M)[1:])
+    bounds = [0, *cuts.tolist(), len(xs) - 1]
+    parts = []
+    for a, b in itertools.pairwise(bounds):
+        if b <= a:
+            continue
+        line = LineString(np.column_stack([xs[a : b + 1], ys[a : b + 1]])).simplify(SIMPLIFY_M)
+        if line.length > 0.0:
+            parts.append(line.buffer(half, cap_style="flat", quad_segs=4))
+    return shapely.union_all(parts) if parts else None
 
 
 def _multi_covered(strips: list[BaseGeometry]) -> BaseGeometry:

@@ -412,7 +412,8 @@ def _plan_with(
                     b.start(start)
                     first = False
                 else:
-                    for p in space.path(b.here, start):
+                    into = world(1.0, 0.0) if fwd else world(-1.0, 0.0)
+                    for p in _cell_transit(space, b, start, into, needs.min_leg_m):
                         if not space.clear(b.here, p):
                             problems.append("transit")
                         b.to(p, TRANSIT)
@@ -499,6 +500,40 @@ def _plan_with(
         tight_turns=tight,
     )
     return plan, ""
+
+
+def _cell_transit(space: _Space, b: _Builder, start: XY, into: XY, leg: float) -> list[XY]:
+    """Points from the end of one cell's last row to the next cell's first row start.
+
+    Leaving a row at more than 90° would end its work early (the change-segment distance grows
+    as the turn sharpens), so where there is room the transit first steps `leg` square off the
+    row, towards the target, and arrives the same way: a step square to the new row, then its
+    start. Falls back to the shortest inside path.
+    """
+    here = b.here
+    prev = b.points[-2] if len(b.points) >= 2 else None
+    direct = space.path(here, start)
+    if prev is None:
+        return direct
+    ux, uy = here[0] - prev[0], here[1] - prev[1]
+    n = math.hypot(ux, uy)
+    ux, uy = ux / n, uy / n
+    best: list[XY] | None = None
+    best_len = math.inf
+    for s1 in (1.0, -1.0):
+        out = (here[0] - s1 * uy * leg, here[1] + s1 * ux * leg)
+        for s2 in (1.0, -1.0):
+            lead = (start[0] - s2 * into[1] * leg, start[1] + s2 * into[0] * leg)
+            if not (space.clear(here, out) and space.clear(lead, start)):
+                continue
+            mid = space.path(out, lead)
+            pts = [out, *mid, start]
+            if not all(space.clear(a, c) for a, c in zip([out, *mid], [*mid, start], strict=True)):
+                continue
+            length = sum(math.dist(a, c) for a, c in zip([here, *pts], pts, strict=False))
+            if length < best_len:
+                best, best_len = pts, length
+    return best if best is not None else direct
 
 
 def _angle(ax: float, ay: float, bx: float, by: float) -> float:
