@@ -99,7 +99,7 @@ def driving() -> None:
     for ctl in CONTROLLERS:
         res = simulate(sc, ctl, record_aims=False)
         scoring = score(res.trajectory, sc.waypoints, sc.duration_limit_s)
-        f, _ = field_report(sc.field, res.trajectory, scoring)
+        f, _ = field_report(sc.field_run, res.trajectory, scoring)
         sim_t = f["work_time_s"] + f["turn_time_s"]
         est_t = f["planned"]["work_time_s"] + f["planned"]["turn_time_s"]
         rows.append(

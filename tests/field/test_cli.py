@@ -65,9 +65,9 @@ def test_bad_file_and_parts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 
 def test_scenario_field_table(tmp_path: Path) -> None:
     sc = load_scenario(DATA / "strip-field.toml")
-    assert sc.field is not None
-    assert sc.origin == pytest.approx(sc.field.local.origin)
-    assert sc.waypoints == sc.field.plan.waypoints
+    assert sc.field_run is not None
+    assert sc.origin == pytest.approx(sc.field_run.local.origin)
+    assert sc.waypoints == sc.field_run.plan.waypoints
     bad = tmp_path / "bad.toml"
     bad.write_text(f'[field]\nfile = "{STRIP}"\nwidth_m = 1.5\nspacing = 2\n')
     with pytest.raises(ScenarioError, match=r"field\.spacing"):

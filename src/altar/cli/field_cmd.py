@@ -209,6 +209,7 @@ def run_cover(args: argparse.Namespace) -> int:
         tr = Trajectory.read_csv(args.log)
     except (OSError, ValueError) as e:
         return _fail(str(e))
+    print(f"accounting {args.log} ({len(tr)} samples)…", file=sys.stderr)
     scoring = score(tr, plan.waypoints, float("inf"))
     cov = coverage(plan, tr.t, tr.x, tr.y, tr.heading, scoring.segment, ROBUROC4, tr.v)
     if args.plot:

@@ -112,17 +112,17 @@ def run(args: argparse.Namespace) -> int:
 def _add_field(scenario: Scenario, tr: Trajectory, scoring: Any, plot: str | None) -> None:
     """With [field]: segment kinds, the log's working column, the coverage figures and the log's
     local frame as "origin" (docs/field.md)."""
-    if scenario.field is None:
+    if scenario.field_run is None:
         return
     scoring.metrics.setdefault("origin", {"lat": scenario.origin[0], "lon": scenario.origin[1]})
     from altar.fieldwork.simfield import field_report
 
-    figures, cov = field_report(scenario.field, tr, scoring)
+    figures, cov = field_report(scenario.field_run, tr, scoring)
     scoring.metrics["field"] = figures
     if plot:
         from altar.fieldwork.plots import write_coverage_plot
 
-        write_coverage_plot(scenario.field.plan, cov, plot, (tr.x, tr.y))
+        write_coverage_plot(scenario.field_run.plan, cov, plot, (tr.x, tr.y))
 
 
 def _mm(value: float | None) -> str:

@@ -85,7 +85,7 @@ class Scenario:
     vehicle: VehicleSettings = field(default_factory=VehicleSettings)
     source: str = "<scenario>"
     #: [field]: the field file's plan (altar.fieldwork.scenario.FieldRun), None without one.
-    field: Any = field(default=None, compare=False, repr=False)
+    field_run: Any = field(default=None, compare=False, repr=False)
 
 
 _TOP_KEYS = {
@@ -235,7 +235,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         sensors=_sensors(r, top.get("sensors", {})),
         vehicle=_vehicle(r, top.get("vehicle", {})),
         source=source,
-        field=field_run,
+        field_run=field_run,
     )
 
 
