@@ -52,6 +52,10 @@ MIN_ROW_M = 1.0
 #: Waypoints closer than this to the previous one are dropped (the route merges below 0.1 m).
 MIN_WAYPOINT_GAP_M = 0.15
 MAX_HEADLAND_PASSES = 12
+#: Headland rings drop vertices while the ring moves less than this (m): a boundary's many small
+#: vertices make many short legs with corners the law cannot plan. Well within the corner
+#: sweep's tracking margin (turns.TRACKING_MARGIN_M).
+RING_SIMPLIFY_M = 0.05
 
 
 class PlanError(ValueError):
@@ -258,12 +262,23 @@ class _Space:
                 for ring in _rings_xy(simple if isinstance(simple, Polygon) else g):
                     nodes += [(float(x), float(y)) for x, y in ring[:-1]]
         self.nodes = nodes
+        self._vis: dict[tuple[int, int], bool] = {}
 
     def clear(self, a: XY, b: XY) -> bool:
         return bool(self._safe_p.contains(LineString([a, b]))) if a != b else True
 
+    def _visible(self, i: int, j: int, pts: list[XY]) -> bool:
+        """clear() between two points of `pts` (a, b, then the nodes), cached between nodes."""
+        if i < 2 or j < 2:
+            return self.clear(pts[i], pts[j])
+        key = (i, j) if i < j else (j, i)
+        seen = self._vis.get(key)
+        if seen is None:
+            seen = self._vis[key] = self.clear(pts[i], pts[j])
+        return seen
+
     def path(self, a: XY, b: XY) -> list[XY]:
-        """Points after a up to b along a shortest visibility path inside the safe area."""
+        """Points after a up to b along a shortest visibility path inside the safe area (A*)."""
         if self.clear(a, b):
             return [b]
         pts = [a, b, *self.nodes]
@@ -271,19 +286,24 @@ class _Space:
         dist = [math.inf] * n
         prev = [-1] * n
         dist[0] = 0.0
-        heap = [(0.0, 0)]
+        heap = [(math.dist(a, b), 0)]
+        done = [False] * n
         while heap:
-            d, i = heapq.heappop(heap)
-            if d > dist[i]:
+            _, i = heapq.heappop(heap)
+            if done[i]:
                 continue
+            done[i] = True
             if i == 1:
                 break
+            d = dist[i]
             for j in range(1, n):
+                if done[j]:
+                    continue
                 nd = d + math.dist(pts[i], pts[j])
-                if nd < dist[j] and self.clear(pts[i], pts[j]):
+                if nd < dist[j] and self._visible(i, j, pts):
                     dist[j] = nd
                     prev[j] = i
-                    heapq.heappush(heap, (nd, j))
+                    heapq.heappush(heap, (nd + math.dist(pts[j], b), j))
         if prev[1] < 0:
             return [b]  # no inside path: the caller's containment check reports it
         out = [b]
@@ -413,7 +433,7 @@ def _plan_with(
                     first = False
                 else:
                     into = world(1.0, 0.0) if fwd else world(-1.0, 0.0)
-                    for p in _cell_transit(space, b, start, into, needs.min_leg_m):
+                    for p in _cell_transit(space, b, start, into, needs):
                         if not space.clear(b.here, p):
                             problems.append("transit")
                         b.to(p, TRANSIT)
@@ -449,13 +469,13 @@ def _plan_with(
         for g in getattr(q, "geoms", [q]):
             if isinstance(g, Polygon) and not g.is_empty:
                 for r in [g.exterior, *g.interiors]:
-                    simple = LineString(r.coords).simplify(0.02)
+                    simple = LineString(r.coords).simplify(RING_SIMPLIFY_M)
                     ok = isinstance(simple, LineString) and len(simple.coords) >= 4
                     todo.append(
                         simple if isinstance(simple, LineString) and ok else LineString(r.coords)
                     )
     while todo:
-        entries = [(_ring_entry(r, b, needs.min_leg_m), i) for i, r in enumerate(todo)]
+        entries = [(_ring_entry(r, b, needs), i) for i, r in enumerate(todo)]
         found = [(ent[0], i, ent) for ent, i in entries if ent is not None]
         if found:
             _, i, (_, start, back) = min(found, key=lambda f: (f[0], f[1]))
@@ -502,45 +522,74 @@ def _plan_with(
     return plan, ""
 
 
-def _cell_transit(space: _Space, b: _Builder, start: XY, into: XY, leg: float) -> list[XY]:
+def misfits(needs: TurnNeeds, points: list[XY]) -> int:
+    """How many interior corners of a polyline the corner planner cannot drive (each may take
+    half of its shorter leg)."""
+    bad = 0
+    for a, b, c in zip(points, points[1:], points[2:], strict=False):
+        h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+        h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+        turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+        if not corner_fits(needs, turn, 0.5 * min(math.dist(a, b), math.dist(b, c))):
+            bad += 1
+    return bad
+
+
+def _cell_transit(space: _Space, b: _Builder, start: XY, into: XY, needs: TurnNeeds) -> list[XY]:
     """Points from the end of one cell's last row to the next cell's first row start.
 
     Leaving a row at more than 90° would end its work early (the change-segment distance grows
-    as the turn sharpens), so where there is room the transit first steps `leg` square off the
-    row, towards the target, and arrives the same way: a step square to the new row, then its
-    start. Falls back to the shortest inside path.
+    as the turn sharpens), so where there is room the transit first steps off the row, square,
+    towards the target, and arrives the same way: a step square to the new row, then its start.
+    Of the candidates (steps of 1, 1.5 and 2 legs, either side, and the plain shortest inside
+    path) the one with the fewest corners the corner planner cannot drive wins, then the
+    shortest.
     """
     here = b.here
     prev = b.points[-2] if len(b.points) >= 2 else None
     direct = space.path(here, start)
+    leg = needs.min_leg_m
     if prev is None:
         return direct
     ux, uy = here[0] - prev[0], here[1] - prev[1]
     n = math.hypot(ux, uy)
     ux, uy = ux / n, uy / n
-    best: list[XY] | None = None
-    best_len = math.inf
-    for s1 in (1.0, -1.0):
-        out = (here[0] - s1 * uy * leg, here[1] + s1 * ux * leg)
-        for s2 in (1.0, -1.0):
-            lead = (start[0] - s2 * into[1] * leg, start[1] + s2 * into[0] * leg)
-            if not (space.clear(here, out) and space.clear(lead, start)):
+    after = (start[0] + into[0] * 2.0 * leg, start[1] + into[1] * 2.0 * leg)
+
+    def score(pts: list[XY]) -> tuple[int, float]:
+        full = [prev, here, *pts, after]
+        length = sum(math.dist(a, c) for a, c in zip([here, *pts], pts, strict=False))
+        return misfits(needs, full), length
+
+    best = direct
+    best_key = score(direct)
+    for step in (leg, 1.5 * leg, 2.0 * leg):
+        if best_key[0] == 0:
+            break
+        for s1 in (1.0, -1.0):
+            out = (here[0] - s1 * uy * step, here[1] + s1 * ux * step)
+            if not space.clear(here, out):
                 continue
-            mid = space.path(out, lead)
-            pts = [out, *mid, start]
-            if not all(space.clear(a, c) for a, c in zip([out, *mid], [*mid, start], strict=True)):
-                continue
-            length = sum(math.dist(a, c) for a, c in zip([here, *pts], pts, strict=False))
-            if length < best_len:
-                best, best_len = pts, length
-    return best if best is not None else direct
+            for s2 in (1.0, -1.0):
+                lead = (start[0] - s2 * into[1] * step, start[1] + s2 * into[0] * step)
+                if not space.clear(lead, start):
+                    continue
+                mid = space.path(out, lead)
+                pts = [out, *mid, start]
+                legs = zip([out, *mid], [*mid, start], strict=True)
+                if not all(space.clear(a, c) for a, c in legs):
+                    continue
+                key = score(pts)
+                if key < best_key:
+                    best, best_key = pts, key
+    return best
 
 
 def _angle(ax: float, ay: float, bx: float, by: float) -> float:
     return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
-def _ring_entry(ring: LineString, b: _Builder, min_leg: float) -> tuple[float, XY, bool] | None:
+def _ring_entry(ring: LineString, b: _Builder, needs: TurnNeeds) -> tuple[float, XY, bool] | None:
     """Where to join a ring from here: (cost, entry point, run it backwards), or None.
 
     The transit from here must turn by at most 90° at both ends (a sharper turn would leave the
@@ -549,6 +598,7 @@ def _ring_entry(ring: LineString, b: _Builder, min_leg: float) -> tuple[float, X
     length plus 2 m per radian turned; candidates every 0.5 m along the ring.
     """
     here = b.here
+    min_leg = needs.min_leg_m
     prev = b.points[-2] if len(b.points) >= 2 else None
     ux, uy = (here[0] - prev[0], here[1] - prev[1]) if prev is not None else (0.0, 0.0)
     last_leg = math.hypot(ux, uy)
@@ -584,8 +634,9 @@ def _ring_entry(ring: LineString, b: _Builder, min_leg: float) -> tuple[float, X
     cands.sort()
     for cost_i, i, back, turn2_i in cands[:200]:
         gap_i = float(gap_back[i] if back else gap_fwd[i])
-        if corner_fits(float(turn1[i]), 0.5 * min(float(d[i]), last_leg)) and corner_fits(
-            turn2_i, 0.5 * min(float(d[i]), gap_i)
+        room1 = 0.5 * min(float(d[i]), last_leg)
+        if corner_fits(needs, float(turn1[i]), room1) and corner_fits(
+            needs, turn2_i, 0.5 * min(float(d[i]), gap_i)
         ):
             return cost_i, (float(pts[i, 0]), float(pts[i, 1])), back
     return None

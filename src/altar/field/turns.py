@@ -10,6 +10,7 @@ wheel pairs turning opposite ways, so the vehicle cannot spin on the spot).
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -40,6 +41,8 @@ class TurnNeeds:
     #: swings out as the body turns): with the tracking margin, the least distance of the first
     #: headland pass from the boundary.
     corner_sweep_m: float = 0.0
+    #: Room a 90° corner needs from each leg (half of min_leg).
+    corner_room_90_m: float = 1.1
 
 
 def _corner_ok(leg_m: float, limits: CornerLimits, yaw_scale: float) -> float | None:
@@ -102,28 +105,35 @@ def turn_needs(vehicle: VehicleParams, limits: CornerLimits | None = None) -> Tu
         body_half_width_m=vehicle.width_m / 2.0,
         corner_sweep_m=max(corner_sweep(vehicle, lim, ys) for ys in (1.0, PLAN_YAW_SCALE))
         + TRACKING_MARGIN_M,
+        corner_room_90_m=round(leg, 2) / 2.0,
     )
 
 
-@functools.cache
-def _fits(turn_deg: int, cap_dm: int) -> bool:
-    rp = RouteParams()
-    turn = math.radians(turn_deg)
-    leg = 40.0
-    a, b = (0.0, 0.0), (leg, 0.0)
-    c = (leg + leg * math.cos(turn), leg * math.sin(turn))
-    change = change_segment_distance(
-        math.pi - turn, cap_dm / 10.0 * 2.0, rp.turn_radius_m, rp.min_change_distance_m
-    )
-    return (
-        plan_corner(a, b, c, change, PLAN_YAW_SCALE, 1.0, CornerLimits(), cap_dm / 10.0) is not None
-    )
+#: Least room (half the shorter leg) a corner needs, as a multiple of a 90° corner's, by turn
+#: angle (degrees). Measured with planning/corner.py at PLAN_YAW_SCALE for the default limits
+#: (15°: 0.3 m, 30°: 0.4, 60°: 0.7, 90°: 1.1, 120°: 1.8, 150°: 3.4), rounded up; the planner's
+#: own search takes ~50 ms a corner, too slow to ask it for every candidate of a plan.
+_ROOM_RATIO = (
+    (0.0, 0.0),
+    (15.0, 0.3),
+    (30.0, 0.4),
+    (60.0, 0.7),
+    (90.0, 1.0),
+    (120.0, 1.7),
+    (150.0, 3.2),
+    (175.0, 6.5),
+)
 
 
-def corner_fits(turn_rad: float, cap_m: float) -> bool:
-    """Whether the corner planner finds a turn of this angle within cap_m of its corner (at the
-    conservative yaw scale), the angle rounded up to 5° and the room down to 0.1 m."""
-    turn_deg = min(175, 5 * math.ceil(abs(math.degrees(turn_rad)) / 5.0))
-    if turn_deg <= 0:
-        return True
-    return _fits(turn_deg, int(cap_m * 10.0))
+def corner_room_m(needs: TurnNeeds, turn_rad: float) -> float:
+    """Least room (m) the corner planner needs from each leg for a turn of this angle."""
+    deg = min(abs(math.degrees(turn_rad)), 175.0)
+    for (a0, r0), (a1, r1) in itertools.pairwise(_ROOM_RATIO):
+        if deg <= a1:
+            return needs.corner_room_90_m * (r0 + (r1 - r0) * (deg - a0) / (a1 - a0))
+    return needs.corner_room_90_m * _ROOM_RATIO[-1][1]
+
+
+def corner_fits(needs: TurnNeeds, turn_rad: float, room_m: float) -> bool:
+    """Whether a corner of this angle with this much room (half its shorter leg) is drivable."""
+    return room_m >= corner_room_m(needs, turn_rad) - 1e-9
