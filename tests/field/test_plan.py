@@ -146,3 +146,37 @@ def test_start_point_picks_the_nearest_row_end() -> None:
     b = plan_field(field, PlanRequest(1.5, angle_deg=90, start_xy=(80.0, 24.0)), ROBUROC4)
     assert math.dist(a.waypoints[0], (0, 0)) < 10 < math.dist(b.waypoints[0], (0, 0))
     assert math.dist(b.waypoints[0], (80, 24)) < 10
+
+
+def test_corner_room_table_is_conservative_against_the_corner_planner() -> None:
+    from altar.field.turns import PLAN_YAW_SCALE, corner_room_m
+    from altar.planning.corner import plan_corner
+    from altar.planning.segments import change_segment_distance
+
+    needs = turn_needs(ROBUROC4)
+    for deg in (20, 45, 75, 100, 135):
+        turn = math.radians(deg)
+        room = corner_room_m(needs, turn)
+        a, b = (0.0, 0.0), (40.0, 0.0)
+        c = (40.0 + 40.0 * math.cos(turn), 40.0 * math.sin(turn))
+        change = change_segment_distance(math.pi - turn, 2 * room)
+        # The corner planner drives it within that room (at the law's conservative yaw scale).
+        assert plan_corner(a, b, c, change, PLAN_YAW_SCALE, 1.0, cap_m=room) is not None, deg
+
+
+def test_rectangle_and_l_routes_have_only_drivable_corners() -> None:
+    from altar.field.plan import misfits
+
+    needs = turn_needs(ROBUROC4)
+    rect = plan_field(box(0, 0, 80, 24), PlanRequest(1.5, angle_deg=90.0), ROBUROC4)
+    assert rect.tight_turns == 0
+    assert misfits(needs, list(rect.waypoints)) == 0
+    el = plan_field(L_SHAPE, PlanRequest(1.5, angle_deg=0.0), ROBUROC4)
+    w = list(el.waypoints)
+    reflex = (25.0, 20.0)
+    for i in range(1, len(w) - 1):
+        if misfits(needs, w[i - 1 : i + 2]):
+            # Only the first pass's arc round the reflex corner (radius d0 = 0.75 m, tighter
+            # than the corner planner drives) is left; rows, turns and transits all fit.
+            assert el.kinds[i - 1] == el.kinds[i] == "headland"
+            assert math.dist(w[i], reflex) < 1.0

@@ -32,7 +32,7 @@ from shapely.geometry import LineString, MultiLineString, Point, Polygon
 from shapely.prepared import prep
 
 from altar.field.order import parse_pattern, pattern_name, row_order
-from altar.field.turns import TurnNeeds, corner_fits, turn_needs
+from altar.field.turns import TurnNeeds, corner_fits, corner_room_array, turn_needs
 from altar.planning.route import RouteParams
 from altar.vehicle.params import VehicleParams
 
@@ -56,6 +56,8 @@ MAX_HEADLAND_PASSES = 12
 #: vertices make many short legs with corners the law cannot plan. Well within the corner
 #: sweep's tracking margin (turns.TRACKING_MARGIN_M).
 RING_SIMPLIFY_M = 0.05
+#: Cost (m) of each rule a ring entry breaks (see _ring_entry).
+PENALTY_M = 1000.0
 
 
 class PlanError(ValueError):
@@ -474,27 +476,47 @@ def _plan_with(
                     todo.append(
                         simple if isinstance(simple, LineString) and ok else LineString(r.coords)
                     )
+    last: tuple[LineString, XY, bool, int] | None = None  # the ring just run, for extending
+
+    def best_entry() -> tuple[float, int, XY, bool] | None:
+        found = [
+            (e[0], i, e[1], e[2]) for i, r in enumerate(todo) if (e := _ring_entry(r, b, needs))
+        ]
+        return min(found, key=lambda f: (f[0], f[1])) if found else None
+
     while todo:
-        entries = [(_ring_entry(r, b, needs), i) for i, r in enumerate(todo)]
-        found = [(ent[0], i, ent) for ent, i in entries if ent is not None]
-        if found:
-            _, i, (_, start, back) = min(found, key=lambda f: (f[0], f[1]))
+        entry = best_entry()
+        if entry is not None and entry[0] >= PENALTY_M and last is not None and last[3] > 0:
+            # Every entry breaks a rule from where the last ring ends: run that ring on further
+            # (its seam overlap grows) until one does not, up to one more edge's worth.
+            ring0, start0, back0, count = last
+            kept_p, kept_k = list(b.points), list(b.kinds)
+            for extra in np.arange(2.0, 30.0, 2.0):
+                b.points, b.kinds = kept_p[:-count], kept_k[:-count]
+                for p in _ring_points(ring0, start0, seam + extra, back0, needs.min_leg_m)[1:]:
+                    b.to(p, HEADLAND)
+                e2 = best_entry()
+                if e2 is not None and e2[0] < PENALTY_M:
+                    entry = e2
+                    break
+            else:
+                b.points, b.kinds = kept_p, kept_k
+        if entry is not None:
+            _, i, start, back = entry
             ring = todo.pop(i)
-            pts = _ring_points(ring, start, seam, back, needs.min_leg_m)
         else:
-            # No entry turns ≤ 90° with drivable corners: the nearest ring, joined ahead.
-            ring = min(todo, key=lambda r: r.distance(Point(b.here)))
-            todo.remove(ring)
-            s_near = ring.project(Point(b.here))
-            ahead = ring.interpolate((s_near + needs.min_leg_m) % ring.length)
-            pts = _ring_points(ring, (ahead.x, ahead.y), seam, False, needs.min_leg_m)
+            ring = todo.pop(0)
+            start, back = (float(ring.coords[0][0]), float(ring.coords[0][1])), False
+        pts = _ring_points(ring, start, seam, back, needs.min_leg_m)
         rings.append(tuple(pts))
         for p in space.path(b.here, pts[0]):
             if not space.clear(b.here, p):
                 problems.append("transit")
             b.to(p, TRANSIT)
+        n_before = len(b.points)
         for p in pts[1:]:
             b.to(p, HEADLAND)
+        last = (ring, pts[0], back, len(b.points) - n_before)
     if problems:
         n_turn = problems.count("turn")
         n_transit = problems.count("transit")
@@ -592,10 +614,11 @@ def _angle(ax: float, ay: float, bx: float, by: float) -> float:
 def _ring_entry(ring: LineString, b: _Builder, needs: TurnNeeds) -> tuple[float, XY, bool] | None:
     """Where to join a ring from here: (cost, entry point, run it backwards), or None.
 
-    The transit from here must turn by at most 90° at both ends (a sharper turn would leave the
+    The transit from here should turn by at most 90° at both ends (a sharper turn would leave the
     row early and skip its end), be at least `min_leg` long, leave `min_leg` before the ring's
-    next vertex, and both its corners must be drivable by the corner planner. Cost: the transit's
-    length plus 2 m per radian turned; candidates every 0.5 m along the ring.
+    next vertex, and both its corners should be drivable by the corner planner. Cost: the
+    transit's length plus 2 m per radian turned plus PENALTY_M per rule broken; candidates every
+    0.5 m along the ring.
     """
     here = b.here
     min_leg = needs.min_leg_m
@@ -606,7 +629,9 @@ def _ring_entry(ring: LineString, b: _Builder, needs: TurnNeeds) -> tuple[float,
     n = max(8, int(length / 0.5))
     s = np.linspace(0.0, length, n, endpoint=False)
     pts = shapely.get_coordinates(shapely.line_interpolate_point(ring, s))
-    nxt = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s + 0.2) % length))
+    # The ring's direction of travel just after the entry, each way (not across a vertex behind).
+    ahead = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s + 0.05) % length))
+    behind = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s - 0.05) % length))
     verts = np.asarray([ring.project(Point(c)) for c in ring.coords[:-1]] + [length])
     k = np.searchsorted(verts, s, side="right")
     gap_fwd = verts[np.minimum(k, len(verts) - 1)] - s
@@ -619,27 +644,32 @@ def _ring_entry(ring: LineString, b: _Builder, needs: TurnNeeds) -> tuple[float,
             turn1 = np.arccos(np.clip(cos1, -1.0, 1.0))
         else:
             turn1 = np.zeros(n)
-        r = nxt - pts
-        rl = np.hypot(r[:, 0], r[:, 1])
-        cos2 = (t[:, 0] * r[:, 0] + t[:, 1] * r[:, 1]) / (d * rl)
-    cands: list[tuple[float, int, bool, float]] = []
+        cos2 = {}
+        for back, q in ((False, ahead), (True, behind)):
+            r = q - pts
+            rl = np.hypot(r[:, 0], r[:, 1])
+            cos2[back] = (t[:, 0] * r[:, 0] + t[:, 1] * r[:, 1]) / (d * rl)
+    best: tuple[float, XY, bool] | None = None
     for back in (False, True):
-        turn2 = np.arccos(np.clip(-cos2 if back else cos2, -1.0, 1.0))
+        turn2 = np.arccos(np.clip(cos2[back], -1.0, 1.0))
         gap = gap_back if back else gap_fwd
-        ok = (d >= min_leg) & (turn1 <= math.pi / 2 + 1e-6) & (turn2 <= math.pi / 2 + 1e-6)
-        ok &= gap >= min_leg
-        cost = d + 2.0 * (turn1 + turn2)
-        for j in np.nonzero(ok)[0]:
-            cands.append((float(cost[j]), int(j), back, float(turn2[j])))
-    cands.sort()
-    for cost_i, i, back, turn2_i in cands[:200]:
-        gap_i = float(gap_back[i] if back else gap_fwd[i])
-        room1 = 0.5 * min(float(d[i]), last_leg)
-        if corner_fits(needs, float(turn1[i]), room1) and corner_fits(
-            needs, turn2_i, 0.5 * min(float(d[i]), gap_i)
-        ):
-            return cost_i, (float(pts[i, 0]), float(pts[i, 1])), back
-    return None
+        room1 = 0.5 * np.minimum(d, last_leg)
+        room2 = 0.5 * np.minimum(d, gap)
+        # Soft rules, so some entry is always chosen: each broken one costs PENALTY_M.
+        broken = (
+            (d < min_leg).astype(int)
+            + (gap < min_leg)
+            + (turn1 > math.pi / 2 + 1e-6)
+            + (turn2 > math.pi / 2 + 1e-6)
+            + (room1 < corner_room_array(needs, turn1) - 1e-9)
+            + (room2 < corner_room_array(needs, turn2) - 1e-9)
+        )
+        cost = d + 2.0 * (turn1 + turn2) + PENALTY_M * broken
+        cost = np.where(np.isfinite(cost), cost, np.inf)
+        j = int(np.argmin(cost))
+        if np.isfinite(cost[j]) and (best is None or cost[j] < best[0]):
+            best = (float(cost[j]), (float(pts[j, 0]), float(pts[j, 1])), back)
+    return best
 
 
 def _turn_inside(space: _Space, legs: list[XY]) -> bool:

@@ -14,6 +14,8 @@ import itertools
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from altar.planning.corner import CornerLimits, plan_corner
 from altar.planning.route import RouteParams
 from altar.planning.segments import change_segment_distance
@@ -132,6 +134,15 @@ def corner_room_m(needs: TurnNeeds, turn_rad: float) -> float:
         if deg <= a1:
             return needs.corner_room_90_m * (r0 + (r1 - r0) * (deg - a0) / (a1 - a0))
     return needs.corner_room_90_m * _ROOM_RATIO[-1][1]
+
+
+def corner_room_array(needs: TurnNeeds, turn_rad: np.ndarray) -> np.ndarray:
+    """corner_room_m over an array of turn angles."""
+    deg = np.minimum(np.abs(np.degrees(turn_rad)), 175.0)
+    xs = [a for a, _ in _ROOM_RATIO]
+    ys = [r for _, r in _ROOM_RATIO]
+    out: np.ndarray = needs.corner_room_90_m * np.interp(deg, xs, ys)
+    return out
 
 
 def corner_fits(needs: TurnNeeds, turn_rad: float, room_m: float) -> bool:
