@@ -611,6 +611,35 @@ def _angle(ax: float, ay: float, bx: float, by: float) -> float:
     return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
+_RingSamples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_SAMPLES: dict[bytes, _RingSamples] = {}
+
+
+def _ring_samples(ring: LineString) -> _RingSamples:
+    """Candidate entries every 0.5 m round a ring: points, the ring's direction of travel just
+    after each, either way (not across a vertex behind), and the room to the next vertex either
+    way. Memoised by geometry (a plan asks again for every ring it has not yet run)."""
+    key = ring.wkb
+    got = _SAMPLES.get(key)
+    if got is not None:
+        return got
+    length = ring.length
+    n = max(8, int(length / 0.5))
+    s = np.linspace(0.0, length, n, endpoint=False)
+    pts = shapely.get_coordinates(shapely.line_interpolate_point(ring, s))
+    ahead = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s + 0.05) % length))
+    behind = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s - 0.05) % length))
+    verts = np.asarray([ring.project(Point(c)) for c in ring.coords[:-1]] + [length])
+    k = np.searchsorted(verts, s, side="right")
+    gap_fwd = verts[np.minimum(k, len(verts) - 1)] - s
+    gap_back = s - verts[np.maximum(k - 1, 0)]
+    got = (pts, ahead, behind, gap_fwd, gap_back)
+    if len(_SAMPLES) > 256:
+        _SAMPLES.clear()
+    _SAMPLES[key] = got
+    return got
+
+
 def _ring_entry(ring: LineString, b: _Builder, needs: TurnNeeds) -> tuple[float, XY, bool] | None:
     """Where to join a ring from here: (cost, entry point, run it backwards), or None.
 
@@ -625,17 +654,8 @@ def _ring_entry(ring: LineString, b: _Builder, needs: TurnNeeds) -> tuple[float,
     prev = b.points[-2] if len(b.points) >= 2 else None
     ux, uy = (here[0] - prev[0], here[1] - prev[1]) if prev is not None else (0.0, 0.0)
     last_leg = math.hypot(ux, uy)
-    length = ring.length
-    n = max(8, int(length / 0.5))
-    s = np.linspace(0.0, length, n, endpoint=False)
-    pts = shapely.get_coordinates(shapely.line_interpolate_point(ring, s))
-    # The ring's direction of travel just after the entry, each way (not across a vertex behind).
-    ahead = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s + 0.05) % length))
-    behind = shapely.get_coordinates(shapely.line_interpolate_point(ring, (s - 0.05) % length))
-    verts = np.asarray([ring.project(Point(c)) for c in ring.coords[:-1]] + [length])
-    k = np.searchsorted(verts, s, side="right")
-    gap_fwd = verts[np.minimum(k, len(verts) - 1)] - s
-    gap_back = s - verts[np.maximum(k - 1, 0)]
+    pts, ahead, behind, gap_fwd, gap_back = _ring_samples(ring)
+    n = len(pts)
     t = pts - np.asarray(here)
     d = np.hypot(t[:, 0], t[:, 1])
     with np.errstate(invalid="ignore", divide="ignore"):
