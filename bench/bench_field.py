@@ -1,9 +1,10 @@
 """Field work: planning speed on real and synthetic parcels, and driving a field per controller.
 
 Planning: `plan_field` with `--angle auto` at 0.75 m (the issue's case: a 20 ha field must plan in
-≤ 2 s on this machine), min / median / max of CPU-independent wall time over repeats; the baseline
-is the same field planned at the angle auto chose (ratio = auto / fixed: what the angle search
-costs). Driving: the 80 m × 24 m strip with a 1.5 m implement under seed-route-field's
+≤ 2 s on this machine), min / median / max wall time over repeats, each run cold; the baseline is
+the same field planned at the angle auto chose, interleaved with it (ratio of the minima = what
+the angle search costs).
+Driving: the 80 m × 24 m strip with a 1.5 m implement under seed-route-field's
 disturbances, every controller: coverage, overlap, body outside, crop trodden, field time against
 the planner's estimate (ratio = simulated / estimated).
 """
@@ -34,13 +35,13 @@ REPEATS = 3
 CONTROLLERS = ("default", "helmsman", "pure_pursuit", "stanley", "rpp")
 
 
-def _time(fn: object) -> list[float]:
-    out = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        fn()  # type: ignore[operator]
-        out.append(time.perf_counter() - t0)
-    return out
+def _time(fn: object) -> float:
+    from altar.field import plan as plan_module
+
+    plan_module._SAMPLES.clear()  # every run starts cold
+    t0 = time.perf_counter()
+    fn()  # type: ignore[operator]
+    return time.perf_counter() - t0
 
 
 def planning() -> None:
@@ -49,12 +50,19 @@ def planning() -> None:
     for name, part in FIELDS:
         local = to_local(read_field(DATA / name), part)
         plan = plan_field(local.polygon, PlanRequest(WIDTH_M), ROBUROC4)
-        auto = _time(lambda poly=local.polygon: plan_field(poly, PlanRequest(WIDTH_M), ROBUROC4))
-        fixed = _time(
-            lambda poly=local.polygon, a=plan.angle_deg: plan_field(
-                poly, PlanRequest(WIDTH_M, angle_deg=a), ROBUROC4
+        auto: list[float] = []
+        fixed: list[float] = []
+        for _ in range(REPEATS):  # interleaved, so load from other work hits both alike
+            auto.append(
+                _time(lambda p=local.polygon: plan_field(p, PlanRequest(WIDTH_M), ROBUROC4))
             )
-        )
+            fixed.append(
+                _time(
+                    lambda p=local.polygon, a=plan.angle_deg: plan_field(
+                        p, PlanRequest(WIDTH_M, angle_deg=a), ROBUROC4
+                    )
+                )
+            )
         label = name if part is None else f"{name} part {part}"
         rows.append(
             (
@@ -67,7 +75,7 @@ def planning() -> None:
                 min(auto),
                 statistics.median(auto),
                 max(auto),
-                statistics.median(auto) / statistics.median(fixed),
+                min(auto) / min(fixed),
             )
         )
     print_table(
