@@ -36,9 +36,9 @@ CONTROLLERS = ("default", "helmsman", "pure_pursuit", "stanley", "rpp")
 
 
 def _time(fn: object) -> float:
-    from altar.field import plan as plan_module
+    from altar.field import headland
 
-    plan_module._SAMPLES.clear()  # every run starts cold
+    headland._SAMPLES.clear()  # every run starts cold
     t0 = time.perf_counter()
     fn()  # type: ignore[operator]
     return time.perf_counter() - t0

@@ -165,7 +165,7 @@ def test_corner_room_table_is_conservative_against_the_corner_planner() -> None:
 
 
 def test_rectangle_and_l_routes_have_only_drivable_corners() -> None:
-    from altar.field.plan import misfits
+    from altar.field.space import misfits
 
     needs = turn_needs(ROBUROC4)
     rect = plan_field(box(0, 0, 80, 24), PlanRequest(1.5, angle_deg=90.0), ROBUROC4)
