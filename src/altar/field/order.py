@@ -40,36 +40,17 @@ def pattern_name(kind: str, k: int) -> str:
     return "snake" if k == 2 else f"skip:{k}"
 
 
-def _block_order(start: int, size: int, k: int, prev: int | None) -> list[int]:
-    """A Hamiltonian path over start..start+size-1 whose steps are all ≥ k (and ≥ k from prev).
-
-    Depth-first with the shortest admissible step first; blocks are small (< 4k rows).
-    """
-    rows = list(range(start, start + size))
-    best: list[int] = []
-
-    def dfs(path: list[int], left: set[int]) -> bool:
-        nonlocal best
-        if not left:
-            best = list(path)
-            return True
-        last = path[-1]
-        for j in sorted(left, key=lambda r: (abs(r - last), r)):
-            if abs(j - last) >= k:
-                path.append(j)
-                left.remove(j)
-                if dfs(path, left):
-                    return True
-                left.add(j)
-                path.pop()
-        return False
-
-    firsts = [r for r in rows if prev is None or abs(r - prev) >= k]
-    firsts.sort(key=lambda r: (abs(r - (start + k)), r))
-    for f in firsts:
-        if dfs([f], set(rows) - {f}):
-            return best
-    return []
+def _block_order(start: int, size: int) -> list[int]:
+    """The rows start..start+size-1 (size ≥ 2K) interleaving the block's two halves, so every
+    step is at least half the block: an even block upper half first (h, 0, h+1, 1, …, ending on
+    the lower half), an odd one lower half first (0, h, 1, h+1, …, h-1)."""
+    if size % 2 == 0:
+        h = size // 2
+        seq = [x for i in range(h) for x in (h + i, i)]
+    else:
+        h = (size + 1) // 2
+        seq = [x for i in range(h - 1) for x in (i, h + i)] + [h - 1]
+    return [start + x for x in seq]
 
 
 def row_order(n: int, kind: str, k: int) -> list[int] | None:
@@ -87,10 +68,7 @@ def row_order(n: int, kind: str, k: int) -> list[int] | None:
     b = 0
     while b < n:
         size = 2 * k if n - b >= 4 * k else n - b
-        part = _block_order(b, size, k, order[-1] if order else None)
-        if not part:
-            return None
-        order += part
+        order += _block_order(b, size)
         b += size
     return order
 

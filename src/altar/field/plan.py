@@ -271,11 +271,13 @@ def plan_field(field: Polygon, req: PlanRequest, vehicle: VehicleParams) -> Fiel
             return plan
         if "too small" in reason or "pattern" in reason:
             break
-    hint = (
-        f"; try --headland-passes {min_headland_passes(req, needs)} or more"
-        if req.headland_passes is not None and "outside" in reason
-        else ""
-    )
+    hint = ""
+    if "outside" in reason:
+        hint = (
+            f"; try --headland-passes {min_headland_passes(req, needs)} or more"
+            if req.headland_passes is not None
+            else f" (tried {tries[0]}..{tries[-1]} passes); try another --angle or --pattern"
+        )
     raise PlanError(reason + hint)
 
 
