@@ -9,7 +9,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
-from altar.field.space import HEADLAND, TRANSIT, XY, RouteBuilder, TransitSpace
+from altar.field.space import HEADLAND, TRANSIT, XY, RouteBuilder, TransitSpace, misfits
 from altar.field.turns import TurnNeeds, corner_room_array
 
 #: Headland rings drop vertices while the ring moves less than this (m): a boundary's many small
@@ -18,6 +18,50 @@ from altar.field.turns import TurnNeeds, corner_room_array
 RING_SIMPLIFY_M = 0.05
 #: Cost (m) of each rule a ring entry breaks (see ring_entry).
 PENALTY_M = 1000.0
+#: A mitred corner may come this much nearer the boundary than its pass (m): the vehicle cuts
+#: the corner inwards anyway, and the corner sweep's margin covers the rest.
+MITRE_SLACK_M = 0.1
+
+
+def mitre_short_legs(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
+    """Replace short legs between two corners by one corner where the neighbouring legs meet.
+
+    A field's sharp tips and small edges leave rings with legs of a few decimetres between two
+    corners, which the corner planner cannot drive (and after which the law may not settle); a
+    leg shorter than `min_leg` whose corners do not fit becomes the mitre point of the legs on
+    either side, when that point stays inside `keep` and is no farther than `min_leg` from the leg.
+    """
+    pts = [(float(x), float(y)) for x, y in ring.coords[:-1]]
+    if len(pts) < 4:
+        return ring
+    changed = True
+    while changed and len(pts) > 3:
+        changed = False
+        n = len(pts)
+        for i in range(n):
+            a, b, c, d = pts[i - 1], pts[i], pts[(i + 1) % n], pts[(i + 2) % n]
+            leg = math.dist(b, c)
+            if leg >= needs.min_leg_m or misfits(needs, [a, b, c, d]) == 0:
+                continue
+            m = _intersect(a, b, c, d)
+            if m is None or math.dist(m, b) > needs.min_leg_m or not keep.contains(Point(m)):
+                continue
+            pts[i] = m
+            del pts[(i + 1) % n]
+            changed = True
+            break
+    return LineString([*pts, pts[0]])
+
+
+def _intersect(a: XY, b: XY, c: XY, d: XY) -> XY | None:
+    """Where line a-b meets line c-d (None if they are nearly parallel)."""
+    rx, ry = b[0] - a[0], b[1] - a[1]
+    sx, sy = d[0] - c[0], d[1] - c[1]
+    den = rx * sy - ry * sx
+    if abs(den) < 1e-9 * math.hypot(rx, ry) * math.hypot(sx, sy):
+        return None
+    t = ((c[0] - a[0]) * sy - (c[1] - a[1]) * sx) / den
+    return (a[0] + t * rx, a[1] + t * ry)
 
 
 def ring_points(
@@ -164,9 +208,9 @@ def run_headlands(
                 for r in [g.exterior, *g.interiors]:
                     simple = LineString(r.coords).simplify(RING_SIMPLIFY_M)
                     ok = isinstance(simple, LineString) and len(simple.coords) >= 4
-                    todo.append(
-                        simple if isinstance(simple, LineString) and ok else LineString(r.coords)
-                    )
+                    ring = simple if isinstance(simple, LineString) and ok else LineString(r.coords)
+                    keep = field.buffer(-(d0 + kpass * w) + MITRE_SLACK_M, quad_segs=2)
+                    todo.append(mitre_short_legs(ring, keep, needs))
     last: tuple[LineString, XY, bool, int] | None = None  # the ring just run, for extending
 
     def best_entry() -> tuple[float, int, XY, bool] | None:

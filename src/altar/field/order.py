@@ -40,6 +40,46 @@ def pattern_name(kind: str, k: int) -> str:
     return "snake" if k == 2 else f"skip:{k}"
 
 
+#: Depth-first search budget (nodes) per block before falling back to the construction.
+SEARCH_BUDGET = 20_000
+
+
+def _searched(start: int, size: int, k: int, prev: int | None) -> list[int] | None:
+    """A path over the block whose steps are all ≥ k, shortest steps first (so turns stay as
+    narrow as the pattern allows), or None when the search budget runs out."""
+    rows = set(range(start, start + size))
+    budget = [SEARCH_BUDGET]
+
+    def dfs(path: list[int], left: set[int]) -> bool:
+        if not left:
+            return True
+        budget[0] -= 1
+        if budget[0] < 0:
+            return False
+        last = path[-1]
+        for j in sorted(left, key=lambda r: (abs(r - last), r)):
+            if abs(j - last) >= k:
+                path.append(j)
+                left.remove(j)
+                if dfs(path, left):
+                    return True
+                left.add(j)
+                path.pop()
+        return False
+
+    firsts = sorted(
+        (r for r in rows if prev is None or abs(r - prev) >= k),
+        key=lambda r: (abs(r - (start + k)), r),
+    )
+    for f in firsts:
+        path = [f]
+        if dfs(path, rows - {f}):
+            return path
+        if budget[0] < 0:
+            return None
+    return None
+
+
 def _block_order(start: int, size: int) -> list[int]:
     """The rows start..start+size-1 (size ≥ 2K) interleaving the block's two halves, so every
     step is at least half the block: an even block upper half first (h, 0, h+1, 1, …, ending on
@@ -68,7 +108,8 @@ def row_order(n: int, kind: str, k: int) -> list[int] | None:
     b = 0
     while b < n:
         size = 2 * k if n - b >= 4 * k else n - b
-        order += _block_order(b, size)
+        found = _searched(b, size, k, order[-1] if order else None)
+        order += found if found is not None else _block_order(b, size)
         b += size
     return order
 
