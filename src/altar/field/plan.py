@@ -169,7 +169,7 @@ def _plan_with(
             for rev in (False, True):
                 r = cell[order[0] if not rev else order[-1]]
                 for plus in (True, False):
-                    sx = r.x0 - e if plus else r.x1 + e
+                    sx = r.ex0 - e if plus else r.ex1 + e
                     d = math.dist(here, world(sx, r.y))
                     if best is None or d < best[0]:
                         best = (d, ci, rev, plus)
@@ -186,7 +186,7 @@ def _plan_with(
         for ri in order:
             r = cell[ri]
             if prev is None:
-                start = world(r.x0 - e, r.y) if fwd else world(r.x1 + e, r.y)
+                start = world(r.ex0 - e, r.y) if fwd else world(r.ex1 + e, r.y)
                 if first:
                     b.start(start)
                     first = False
@@ -199,11 +199,11 @@ def _plan_with(
             else:
                 # Turn at the end the previous row finished on.
                 if fwd:
-                    xe = max(prev.x1, r.x1) + e
-                    direct = [world(prev.x1 + e, prev.y), world(r.x1 + e, r.y)]
+                    xe = max(prev.ex1, r.ex1) + e
+                    direct = [world(prev.ex1 + e, prev.y), world(r.ex1 + e, r.y)]
                 else:
-                    xe = min(prev.x0, r.x0) - e
-                    direct = [world(prev.x0 - e, prev.y), world(r.x0 - e, r.y)]
+                    xe = min(prev.ex0, r.ex0) - e
+                    direct = [world(prev.ex0 - e, prev.y), world(r.ex0 - e, r.y)]
                 square = [world(xe, prev.y), world(xe, r.y)]
                 legs = square if turn_inside(space, square) else direct
                 if not turn_inside(space, legs):
@@ -215,7 +215,7 @@ def _plan_with(
                 fwd = not fwd
             prev = r
         assert prev is not None
-        b.to(world(prev.x1 + e, prev.y) if fwd else world(prev.x0 - e, prev.y), ROW)
+        b.to(world(prev.ex1 + e, prev.y) if fwd else world(prev.ex0 - e, prev.y), ROW)
         here = b.here
 
     seam = e + w

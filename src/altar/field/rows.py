@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from shapely import affinity
-from shapely.geometry import LineString, MultiLineString, Polygon
+from shapely.geometry import LineString, MultiLineString, Point, Polygon, box
 
 #: Candidate row angles for --angle auto: every degree, plus the long edges' directions.
 AUTO_STEP_DEG = 1.0
@@ -78,8 +78,13 @@ def auto_angle(inner: Polygon, width: float) -> float:
 class Row:
     index: int  # line index across the field
     y: float  # rotated frame
+    #: Where the row's centre line crosses the worked area's edge.
     x0: float
     x1: float
+    #: Where the row's whole strip (W wide) has left the worked area: beyond x0/x1 where the
+    #: edge is oblique, so the strip's outer corner reaches the edge too (set by rows_rotated).
+    ex0: float = math.nan
+    ex1: float = math.nan
 
 
 def rows_rotated(inner: Polygon, phi: float, width: float) -> tuple[list[list[Row]], Polygon]:
@@ -96,9 +101,37 @@ def rows_rotated(inner: Polygon, phi: float, width: float) -> tuple[list[list[Ro
         k = round((ay - ys[0]) / width)
         k = min(max(k, 0), len(ys) - 1)
         by_line[k].append(Row(k, float(ys[k]), min(ax, bx), max(ax, bx)))
-    for r in by_line:
+    for k, r in enumerate(by_line):
         r.sort(key=lambda row: row.x0)
+        _strip_extents(rot, r, float(ys[k]), width)
     return by_line, rot
+
+
+#: A strip's reach past its centre line's crossing is capped at this many widths (an edge nearly
+#: parallel to the rows would otherwise stretch a row along it).
+MAX_STRIP_REACH_W = 4.0
+
+
+def _strip_extents(rot: Polygon, rows: list[Row], y: float, width: float) -> None:
+    """Set each row's ex0/ex1: the x range of the part of its W-wide strip inside the worked area
+    that holds the row (so on an oblique edge the whole strip, not only its centre, is worked)."""
+    for r in rows:
+        r.ex0, r.ex1 = r.x0, r.x1
+    if not rows:
+        return
+    half = width / 2.0 * 0.999
+    xmin, _, xmax, _ = rot.bounds
+    band = rot.intersection(box(xmin - 1.0, y - half, xmax + 1.0, y + half))
+    parts = [g for g in getattr(band, "geoms", [band]) if isinstance(g, Polygon) and not g.is_empty]
+    cap = MAX_STRIP_REACH_W * width
+    for r in rows:
+        mid = Point((r.x0 + r.x1) / 2.0, y)
+        for g in parts:
+            if g.distance(mid) < 1e-6:
+                gx0, _, gx1, _ = g.bounds
+                r.ex0 = max(min(r.x0, gx0), r.x0 - cap)
+                r.ex1 = min(max(r.x1, gx1), r.x1 + cap)
+                break
 
 
 def cells(by_line: list[list[Row]]) -> list[list[Row]]:
