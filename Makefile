@@ -13,6 +13,9 @@ CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
 
+# Field work (docs/field.md): the planner is core, its files, pictures and simulator glue shell.
+CORE += src/altar/field
+
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
@@ -34,6 +37,8 @@ SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/a
         src/altar/sim src/altar/drivers src/altar/dashboard src/altar/mission \
         src/altar/study src/altar/cli/study_cmd.py \
         src/altar/mavlink src/altar/rtk
+
+SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
