@@ -211,7 +211,7 @@ def plan_join(
     v_least = 2.0 * limits.min_wheel_speed_mps
     v_top = limits.max_speed_mps * speed_scale
     speeds = [v_top * f for f in p.speed_fractions if v_top * f >= v_least] or [v_least]
-    if v_mps > min(speeds):
+    if min(speeds) < v_mps <= v_top:
         speeds.append(v_mps)
     best: tuple[tuple[int, int, float], _Candidate, float, float, float] | None = None
     for v_j in speeds:
