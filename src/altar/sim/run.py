@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from altar.control.chain import MODE_AUTO, ChainOutput, ChainParams, OnboardChain
 from altar.control.failsafe import StopReason
@@ -54,6 +55,18 @@ class SimResult:
 EstimatorFactory = Callable[[VehicleParams], Estimator]
 
 
+class RunRecorder(Protocol):
+    """The flight recorder's hooks (altar.recorder.sim.SimRecorder): it may wrap the chain."""
+
+    def adopt(
+        self, chain: OnboardChain, controller: str, params: VehicleParams
+    ) -> OnboardChain: ...
+
+    def on_truth(
+        self, row: tuple[float, float, float, float, float, float, float, float, int, int]
+    ) -> None: ...
+
+
 def _passthrough(p: VehicleParams) -> Estimator:
     return PassthroughEstimator(p.half_track_m)
 
@@ -66,6 +79,7 @@ def simulate(
     estimator_factory: EstimatorFactory | None = None,
     record_aims: bool = True,
     estimator: str | None = None,
+    recorder: RunRecorder | None = None,
 ) -> SimResult:
     """Run a scenario to the end of its route (plus 0.5 s standstill) or its duration limit.
 
@@ -91,6 +105,8 @@ def simulate(
         route,
         ChainParams(speed_scale=speed_scale if speed_scale is not None else scenario.speed_scale),
     )
+    if recorder is not None:
+        chain = recorder.adopt(chain, name, params)
     chain.set_mode(MODE_AUTO)
     result = SimResult(scenario, name, Trajectory())
     tr = result.trajectory
@@ -141,6 +157,11 @@ def simulate(
             segment,
             mode,
         )
+        if recorder is not None:
+            recorder.on_truth(
+                (t, st.x_m, st.y_m, st.heading_rad, v, omega, st.v_left_mps, st.v_right_mps)
+                + (segment, mode)
+            )
         if ended:
             if abs(v) < STANDSTILL_SPEED_MPS:
                 if still_since is None:

@@ -1,0 +1,241 @@
+"""The flight recorder: what happens, encoded once into channels and handed to every sink.
+
+A sink is the MCAP file (`McapSink`) and, with `--foxglove`, the live WebSocket view
+(`LiveView`); both get the same JSON bytes. Times: `t_s` is robot time (s); MCAP's integer
+`log_time` is `epoch_s + t_s` in ns (wall UTC on the robot, the simulated epoch in `altar sim`),
+while every payload keeps its exact float64 robot times for replay.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+from altar.control.chain import ChainOutput
+from altar.geo import LocalFrame
+from altar.recorder import schemas as ch
+from altar.recorder.codec import bits, dumps, plain
+from altar.recorder.schemas import ChannelSpec
+
+log = logging.getLogger(__name__)
+
+#: Position standard deviation (m) reported with a GPS fix, by position mode (protocol numbers).
+FIX_SIGMA_M = {3: 0.02, 2: 0.2, 1: 0.5, 0: 2.0}
+FOXGLOVE_LEVELS = {logging.DEBUG: 1, logging.INFO: 2, logging.WARNING: 3, logging.ERROR: 4}
+
+
+class Sink(Protocol):
+    def write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None: ...
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None: ...
+
+    def add_attachment(self, name: str, media_type: str, data: bytes) -> None: ...
+
+    def tick(self) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _stamp(t_ns: int) -> dict[str, int]:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
+def _yaw_quaternion(yaw_rad: float) -> dict[str, float]:
+    return {"x": 0.0, "y": 0.0, "z": math.sin(yaw_rad / 2.0), "w": math.cos(yaw_rad / 2.0)}
+
+
+class Recorder:
+    """Implements the chain's `ChainListener`; the runtime and simulator call the rest."""
+
+    def __init__(
+        self,
+        sinks: Sequence[Sink],
+        frame: LocalFrame | None = None,
+        *,
+        epoch_s: float = 0.0,
+        source: str = "robot",
+        gps_from_chain: bool = False,
+    ) -> None:
+        self.sinks = list(sinks)
+        self.frame = frame
+        self.epoch_s = epoch_s
+        self.source = source
+        #: In `altar sim` fixes reach the chain as values: `/gps/fix` is drawn from them.
+        self.gps_from_chain = gps_from_chain
+        self.seq = 0
+        self.counts: dict[str, int] = {}
+        self._t_last = 0.0
+        self._mode: int | None = None
+        self._safety_stop: int | None = None
+
+    # --- plumbing -----------------------------------------------------------------------------
+    def ns(self, t_s: float) -> int:
+        return max(0, round((self.epoch_s + t_s) * 1e9))
+
+    def emit(self, spec: ChannelSpec, t_s: float, message: Any) -> None:
+        data = dumps(message)
+        t_ns = self.ns(t_s)
+        for sink in self.sinks:
+            sink.write(spec, t_ns, data)
+        self.counts[spec.topic] = self.counts.get(spec.topic, 0) + 1
+
+    def metadata(self, name: str, data: dict[str, Any]) -> None:
+        """Configuration as MCAP metadata: each value JSON-encoded (metadata holds strings)."""
+        text = {k: v if isinstance(v, str) else dumps(v).decode() for k, v in data.items()}
+        for sink in self.sinks:
+            sink.add_metadata(name, text)
+
+    def attach(self, name: str, data: bytes, media_type: str = "application/toml") -> None:
+        for sink in self.sinks:
+            sink.add_attachment(name, media_type, data)
+
+    def tick(self) -> None:
+        for sink in self.sinks:
+            sink.tick()
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            sink.close()
+
+    # --- the chain ----------------------------------------------------------------------------
+    def chain_input(self, kind: str, t_s: float | None, payload: dict[str, Any]) -> None:
+        self.seq += 1
+        if t_s is not None:
+            self._t_last = t_s
+        self.emit(ch.CHAIN_INPUT, self._t_last, {"seq": self.seq, "kind": kind, "t": t_s, **payload})
+        if kind == "position" and self.gps_from_chain and self.frame is not None:
+            m = payload["m"]
+            lat, lon = self.frame.to_latlon(m["x_m"], m["y_m"])
+            self.gps_fix(self._t_last, lat, lon, int(m["position_mode"]))
+
+    def chain_output(self, out: ChainOutput) -> None:
+        t = out.t_s
+        self.emit(
+            ch.COMMAND,
+            t,
+            {
+                "t": t,
+                "v_mps": out.v_mps,
+                "omega_radps": out.omega_radps,
+                "v_bits": bits(out.v_mps),
+                "omega_bits": bits(out.omega_radps),
+                "mode": out.mode,
+                "segment": out.segment_index,
+                "route_active": out.route_active,
+                "route_finished": out.route_finished,
+            },
+        )
+        self.emit(ch.DIAGNOSTICS, t, {"t": t, **plain(out.diagnostics)})
+        est = out.estimate
+        self.emit(ch.ESTIMATE, t, {"kind": type(est).__name__, **plain(est)})
+        if est.has_position:
+            self.transform(t, "base_link", est.x_m, est.y_m, est.heading_rad)
+            if self.frame is not None:
+                lat, lon = self.frame.to_latlon(est.x_m, est.y_m)
+                self.location(ch.POSE_FIX, t, "base_link", lat, lon, None)
+        if out.mode != self._mode:
+            self.event(t, "mode", f"mode {out.mode}", mode=out.mode)
+            self._mode = out.mode
+        if out.stop_reason is not None:
+            self.event(
+                t, "failsafe", f"stop: {out.stop_reason.name}", code=int(out.stop_reason)
+            )
+        for code in out.alerts:
+            self.event(t, "alert", f"system error 0x{int(code):02x} {code.name}", code=int(code))
+        if out.route_finished:
+            self.event(t, "route", "route finished")
+
+    # --- channels -----------------------------------------------------------------------------
+    def event(self, t_s: float, kind: str, text: str, **fields: Any) -> None:
+        self.emit(ch.EVENT, t_s, {"t": t_s, "kind": kind, "text": text, **fields})
+        level = logging.WARNING if kind in ("failsafe", "alert") else logging.INFO
+        self.log(t_s, level, text, "altar.chain")
+
+    def log(self, t_s: float, level: int, message: str, name: str) -> None:
+        self.emit(
+            ch.LOG_CH,
+            t_s,
+            {
+                "timestamp": _stamp(self.ns(t_s)),
+                "level": FOXGLOVE_LEVELS.get(level, 5 if level > logging.ERROR else 2),
+                "message": message,
+                "name": name,
+                "file": "",
+                "line": 0,
+            },
+        )
+
+    def transform(self, t_s: float, child: str, x_m: float, y_m: float, yaw_rad: float) -> None:
+        """map → child: the local frame is east-north-up, the heading CCW from east (ENU yaw)."""
+        self.emit(
+            ch.TF,
+            t_s,
+            {
+                "timestamp": _stamp(self.ns(t_s)),
+                "parent_frame_id": "map",
+                "child_frame_id": child,
+                "translation": {"x": x_m, "y": y_m, "z": 0.0},
+                "rotation": _yaw_quaternion(yaw_rad),
+            },
+        )
+
+    def location(
+        self,
+        spec: ChannelSpec,
+        t_s: float,
+        frame_id: str,
+        lat_deg: float,
+        lon_deg: float,
+        position_mode: int | None,
+    ) -> None:
+        sigma = FIX_SIGMA_M.get(position_mode, 0.0) if position_mode is not None else 0.0
+        var = sigma * sigma
+        self.emit(
+            spec,
+            t_s,
+            {
+                "timestamp": _stamp(self.ns(t_s)),
+                "frame_id": frame_id,
+                "latitude": lat_deg,
+                "longitude": lon_deg,
+                "altitude": 0.0,
+                "position_covariance": [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 0.0],
+                # 1: approximated from the fix's mode; 0: unknown (the estimate's centre).
+                "position_covariance_type": 1 if sigma else 0,
+            },
+        )
+
+    def gps_fix(
+        self, t_s: float, lat_deg: float, lon_deg: float, position_mode: int
+    ) -> None:
+        """The antenna's fix, as received (`/gps/fix`)."""
+        self.location(ch.GPS_FIX, t_s, "gps_antenna", lat_deg, lon_deg, position_mode)
+
+    def measurement(self, spec: ChannelSpec, t_s: float, message: Any) -> None:
+        self.emit(spec, t_s, {"type": type(message).__name__, **plain(message)})
+
+    def truth(self, t_s: float, x_m: float, y_m: float, heading_rad: float, **more: float) -> None:
+        self.emit(
+            ch.TRUTH, t_s, {"t": t_s, "x_m": x_m, "y_m": y_m, "heading_rad": heading_rad, **more}
+        )
+        self.transform(t_s, "truth", x_m, y_m, heading_rad)
+
+    def raw(self, spec: ChannelSpec, t_s: float, direction: str, data: bytes) -> None:
+        text = data.decode("ascii", "replace") if spec is not ch.RAW_BASE else data.hex()
+        self.emit(spec, t_s, {"t": t_s, "dir": direction, "data": text})
+
+    def mcc_command(self, t_s: float, peer: str, request: Any, response: Any) -> None:
+        self.emit(
+            ch.MCC,
+            t_s,
+            {
+                "t": t_s,
+                "peer": peer,
+                "request": type(request).__name__,
+                "fields": plain(request),
+                "response": type(response).__name__,
+                "code": int(getattr(response, "code", 0)),
+            },
+        )
