@@ -189,6 +189,7 @@ class _Connection(asyncio.Protocol):
         self.full_since: float | None = None  # wall time the write buffer went over its limit
         self.closing = False
         self.stats = ConnectionStats("?")
+        self._identity: str | None = None
         #: Wall time (monotonic s) of the last bytes from this client: the link-loss watchdog.
         self.last_heard_wall = time.monotonic()
 
@@ -241,7 +242,10 @@ class _Connection(asyncio.Protocol):
         out = bytearray()
         try:
             for request in self.decoder:
-                out += encode(self.server._handle(self, request))
+                response = self.server._handle(self, request)
+                if self.server.request_tap is not None:
+                    self.server.request_tap(self.peer_identity(), request, response)
+                out += encode(response)
         except ProtocolError:
             out += encode(SystemErrorPacket(SystemErrorCode.UNKNOWN_COMMAND))
             self._write(bytes(out))
@@ -249,6 +253,18 @@ class _Connection(asyncio.Protocol):
             return
         if out:
             self._write(bytes(out))
+
+    def peer_identity(self) -> str:
+        """The client's certificate name on a TLS link, else its address (for the recorder)."""
+        if self._identity is None:
+            self._identity = self.stats.peer
+            if self.server.ssl is not None and self.transport is not None:
+                from altar.tls import peer_name
+
+                name = peer_name(self.transport.get_extra_info("ssl_object"))
+                if name:
+                    self._identity = f"{name} ({self.stats.peer})"
+        return self._identity
 
     # -- writing
     def _write(self, data: bytes) -> None:
@@ -313,6 +329,8 @@ class MccServer:
             raise ValueError("allowed_clients needs a TLS context (ssl=...)")
         self.allowed_clients = allowed_clients
         self.refused_clients = 0
+        #: The flight recorder's hook: (peer identity, request, response) for every request.
+        self.request_tap: Callable[[str, Request, Response], None] | None = None
         self.current_tick = 0
         self._connections: list[_Connection] = []
         self._controller: _Connection | None = None

@@ -135,8 +135,74 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--battery-low-hold", action="store_true", help="also stop in auto when the battery is low"
     )
+    rec = p.add_argument_group(
+        "flight recorder",
+        "MCAP recordings (docs/recorder.md): on by default with --config, into logs/ next to the "
+        "configuration file, named <UTC>Z-<pid>.mcap and rotated",
+    )
+    rec.add_argument("--record", metavar="FILE.mcap", help="record the run into this file")
+    rec.add_argument(
+        "--no-record", action="store_true", help="with --config: do not record (default: record)"
+    )
+    rec.add_argument(
+        "--record-max-mb",
+        type=float,
+        metavar="MB",
+        help="start a new file once one holds MB megabytes (default with --config: "
+        f"{DEFAULT_RECORD_MAX_MB:g}; otherwise one file)",
+    )
+    rec.add_argument(
+        "--record-keep",
+        type=int,
+        metavar="N",
+        help="keep the N newest recordings in the directory, delete older ones (default with "
+        f"--config: {DEFAULT_RECORD_KEEP}; otherwise all)",
+    )
+    rec.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="",
+        metavar="HOST:PORT",
+        help="serve the run live to Foxglove or Lichtblick over WebSocket (default "
+        "127.0.0.1:8765; another address needs --insecure)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
+
+
+DEFAULT_RECORD_MAX_MB = 100.0
+DEFAULT_RECORD_KEEP = 20
+
+
+def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
+    """The recorder's options from the flags (None: no recording); ValueError if bad."""
+    from altar.recorder.live import check_live_policy, parse_live_address
+    from altar.recorder.robot import RecordOptions
+
+    live = None
+    if args.foxglove is not None:
+        live = parse_live_address(args.foxglove)
+        check_live_policy(live[0], args.insecure)
+    if args.no_record and args.record:
+        raise ValueError("--no-record and --record exclude each other")
+    path = Path(args.record) if args.record else None
+    directory = None
+    max_mb, keep = args.record_max_mb, args.record_keep
+    config_text = None
+    if config_path is not None:
+        config_text = config_path.read_text(encoding="utf-8")
+        if path is None and not args.no_record:
+            directory = config_path.parent / "logs"
+            max_mb = DEFAULT_RECORD_MAX_MB if max_mb is None else max_mb
+            keep = DEFAULT_RECORD_KEEP if keep is None else keep
+    if path is None and directory is None:
+        if max_mb is not None or keep is not None:
+            raise ValueError("--record-max-mb and --record-keep need a recording (--record FILE)")
+        if live is None:
+            return None
+    if path is not None and path.suffix != ".mcap":
+        raise ValueError(f"--record {args.record}: the file name must end in .mcap")
+    return RecordOptions(path, directory, max_mb, keep, live, config_text)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -149,10 +215,15 @@ def run(args: argparse.Namespace) -> int:
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
+    try:
+        record = record_options(args, Path(args.config) if args.config else None)
+    except (ValueError, OSError) as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
     if args.config:
         from altar.runtime.hardware import run_hardware
 
-        return run_hardware(args)
+        return run_hardware(args, record)
     if args.allow_client and not args.tls:
         print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
         return 2
@@ -186,6 +257,7 @@ def run(args: argparse.Namespace) -> int:
         link_loss=args.link_loss,
         battery_low_pct=args.battery_low_pct,
         battery_low_hold=args.battery_low_hold,
+        record=record,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))

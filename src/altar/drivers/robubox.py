@@ -299,6 +299,8 @@ class RobuboxDriver:
         self.localization: LocalizationSample | None = None
         self.battery: BatterySample | None = None
         self._listeners: list[Listener] = []
+        #: The flight recorder's hook: (time, "rx" or "tx", datagram) for every telegram.
+        self.raw_tap: Callable[[float, str, bytes], None] | None = None
         self._transport: asyncio.DatagramTransport | None = None
         self._base: Addr | None = None
         self._pending: dict[tuple[int, int], asyncio.Future[ServerTelegram]] = {}
@@ -389,7 +391,7 @@ class RobuboxDriver:
         if self._transport is None or self._base is None:
             raise RuntimeError("RobuboxDriver.replace_localization before start()")
         msg = ReplaceLocalization(x_base_m, y_base_m, heading_rad, header=self.config.header)
-        self._transport.sendto(msg.encode(), self._base)
+        self._sendto(msg.encode())
         self._odo_prev = None
         self._odo_true = None
 
@@ -525,7 +527,7 @@ class RobuboxDriver:
                 self._pending[key] = fut
                 if attempt:
                     self.stats.request_retries += 1
-                self._transport.sendto(data, self._base)
+                self._sendto(data)
                 try:
                     return await asyncio.wait_for(fut, self.config.request_timeout_s)
                 except TimeoutError:
@@ -541,7 +543,7 @@ class RobuboxDriver:
     def _send_command(self, cmd: DifferentialCommand) -> None:
         if self._transport is None or self._base is None:
             return
-        self._transport.sendto(cmd.encode(), self._base)
+        self._sendto(cmd.encode())
         self.stats.commands_sent += 1
         self._last_sent_s = self.now()
 
@@ -559,7 +561,15 @@ class RobuboxDriver:
                 log.warning("robubox: no Differential status for %.2f s", silent)
                 self._publish(FeedbackLost(now, silent))
 
+    def _sendto(self, data: bytes) -> None:
+        assert self._transport is not None and self._base is not None
+        if self.raw_tap is not None:
+            self.raw_tap(self.now(), "tx", data)
+        self._transport.sendto(data, self._base)
+
     def _received(self, data: bytes, addr: Addr) -> None:
+        if self.raw_tap is not None:
+            self.raw_tap(self.now(), "rx", data)
         self.stats.datagrams += 1
         if addr != self._base:
             self.stats.foreign += 1

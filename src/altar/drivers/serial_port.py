@@ -152,6 +152,8 @@ class NmeaSerialDevice:
         self.reopen_interval_s = reopen_interval_s
         self.read_timeout_s = read_timeout_s
         self._listeners: list[Listener] = []
+        #: The flight recorder's hook: (time, "rx" or "tx", bytes) for every chunk either way.
+        self.raw_tap: Callable[[float, str, bytes], None] | None = None
         self._decoder = NmeaDecoder(self.layout)
         self._totals = [0, 0, 0, 0]  # sentences, bad, unsupported, text over past decoders
         self._opens = 0
@@ -226,6 +228,8 @@ class NmeaSerialDevice:
 
     def send(self, data: bytes) -> None:
         log.debug("%s → %r", self.name, data)
+        if self.raw_tap is not None:
+            self.raw_tap(self.clock(), "tx", data)
         self.port.write(data)
 
     async def wait_for(
@@ -259,6 +263,8 @@ class NmeaSerialDevice:
         return [] if got is None else self._dispatch(*got)
 
     def _dispatch(self, data: bytes, t_rx: float) -> list[DecoderEvent]:
+        if self.raw_tap is not None:
+            self.raw_tap(t_rx, "rx", data)
         events = self._decoder.feed(data)
         for ev in events:
             if isinstance(ev, BadSentence):

@@ -101,6 +101,7 @@ class SystemErrorCode(IntEnum):
     VEHICLE_LINK_LOST = 0x06
     UNKNOWN_COMMAND = 0x07
     SAFETY_STOP = 0x08
+    RECORDER_STOPPED = 0x0B  # v1.1 (ext): the flight recorder stopped; the robot keeps working
 
 
 SYSTEM_ERROR_MEANINGS: dict[int, str] = {
@@ -112,6 +113,7 @@ SYSTEM_ERROR_MEANINGS: dict[int, str] = {
     0x06: "vehicle link lost",
     0x07: "unknown command type or header from this client (connection closed)",
     0x08: "safety stop taken",
+    0x0B: "recorder stopped (disk full or write error); the robot keeps working",
 }
 
 

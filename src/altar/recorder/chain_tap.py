@@ -11,6 +11,7 @@ step are outputs, not inputs, and are not reported as inputs.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable
 from typing import Any, Protocol
@@ -111,11 +112,10 @@ def _tap_reset(chain: RecordingChain, listener: ChainListener) -> None:
         listener.chain_input("reset_estimator", None, {})
         original()
 
-    try:
-        # An instance attribute shadows the method: the estimator classes stay untouched.
+    # An instance attribute shadows the method: the estimator classes stay untouched. A slotted
+    # estimator refuses it, and its resets go unrecorded.
+    with contextlib.suppress(AttributeError):
         setattr(est, "reset", reset)  # noqa: B010
-    except AttributeError:  # a slotted estimator: its resets go unrecorded (replay says so)
-        pass
 
 
 def chain_description(
@@ -129,9 +129,7 @@ def chain_description(
         "controller": controller,
         "controller_class": type(chain.controller).__name__,
         "estimator": est.name,
-        "estimator_params": plain(est_params)
-        if dataclasses.is_dataclass(est_params)
-        else None,
+        "estimator_params": plain(est_params) if dataclasses.is_dataclass(est_params) else None,
         "chain_params": plain(chain.params),
         "route_params": plain(chain.route.params),
         "vehicle": plain(vehicle),

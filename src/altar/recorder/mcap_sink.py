@@ -31,7 +31,7 @@ Opener = Callable[[Path], IO[bytes]]
 
 
 def _open(path: Path) -> IO[bytes]:
-    return open(path, "wb")  # noqa: SIM115 — closed by McapSink.close / rotation
+    return open(path, "wb")
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,7 +166,8 @@ class McapSink:
     def _flush(self) -> None:
         writer, stream = self._writer, self._stream
         assert writer is not None and stream is not None
-        writer.flush()  # closes the chunk and flushes the stream to the OS
+        # Closes the chunk and flushes the stream to the OS.
+        writer.flush()  # type: ignore[no-untyped-call]
         self._last_flush = self._wall()
         rot = self.rotation
         if rot is not None and stream.tell() >= rot.max_bytes:
@@ -176,7 +177,7 @@ class McapSink:
     def _finish(self) -> None:
         writer, stream = self._writer, self._stream
         if writer is not None:
-            writer.finish()
+            writer.finish()  # type: ignore[no-untyped-call]
         if stream is not None:
             stream.flush()
             with contextlib.suppress(OSError):

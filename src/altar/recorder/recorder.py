@@ -104,7 +104,9 @@ class Recorder:
         self.seq += 1
         if t_s is not None:
             self._t_last = t_s
-        self.emit(ch.CHAIN_INPUT, self._t_last, {"seq": self.seq, "kind": kind, "t": t_s, **payload})
+        self.emit(
+            ch.CHAIN_INPUT, self._t_last, {"seq": self.seq, "kind": kind, "t": t_s, **payload}
+        )
         if kind == "position" and self.gps_from_chain and self.frame is not None:
             m = payload["m"]
             lat, lon = self.frame.to_latlon(m["x_m"], m["y_m"])
@@ -139,9 +141,7 @@ class Recorder:
             self.event(t, "mode", f"mode {out.mode}", mode=out.mode)
             self._mode = out.mode
         if out.stop_reason is not None:
-            self.event(
-                t, "failsafe", f"stop: {out.stop_reason.name}", code=int(out.stop_reason)
-            )
+            self.event(t, "failsafe", f"stop: {out.stop_reason.name}", code=int(out.stop_reason))
         for code in out.alerts:
             self.event(t, "alert", f"system error 0x{int(code):02x} {code.name}", code=int(code))
         if out.route_finished:
@@ -207,9 +207,7 @@ class Recorder:
             },
         )
 
-    def gps_fix(
-        self, t_s: float, lat_deg: float, lon_deg: float, position_mode: int
-    ) -> None:
+    def gps_fix(self, t_s: float, lat_deg: float, lon_deg: float, position_mode: int) -> None:
         """The antenna's fix, as received (`/gps/fix`)."""
         self.location(ch.GPS_FIX, t_s, "gps_antenna", lat_deg, lon_deg, position_mode)
 

@@ -148,8 +148,7 @@ def run_inputs(chain: OnboardChain, inputs: Iterable[dict[str, Any]]) -> list[Ch
 
 def recorded_commands(log: RunLog) -> list[tuple[float, float]]:
     return [
-        (from_bits(c["v_bits"]), from_bits(c["omega_bits"]))
-        for c in log.topic(ch.COMMAND.topic)
+        (from_bits(c["v_bits"]), from_bits(c["omega_bits"])) for c in log.topic(ch.COMMAND.topic)
     ]
 
 

@@ -14,8 +14,6 @@ from altar.recorder.recorder import Recorder, Sink
 from altar.sim.scenario import Scenario
 from altar.vehicle.params import VehicleParams
 
-TruthRow = tuple[float, float, float, float, float, float, float, float, int, int]
-
 
 class SimRecorder:
     """`simulate(..., recorder=SimRecorder(...))`; `close()` when the run is over."""
@@ -30,7 +28,9 @@ class SimRecorder:
     ) -> SimRecorder:
         frame = LocalFrame.at(*scenario.origin)
         sink = McapSink(path, profile="altar-sim")
-        return cls(Recorder([sink, *extra_sinks], frame, source="sim", gps_from_chain=True), scenario)
+        return cls(
+            Recorder([sink, *extra_sinks], frame, source="sim", gps_from_chain=True), scenario
+        )
 
     def adopt(self, chain: OnboardChain, controller: str, params: VehicleParams) -> OnboardChain:
         rec = self.recorder
@@ -46,10 +46,10 @@ class SimRecorder:
             rec.attach(f"scenario/{src.name}", src.read_bytes())
         return RecordingChain.adopt(chain, rec)
 
-    def on_truth(self, row: TruthRow) -> None:
-        t, x, y, heading, v, omega, v_left, v_right, segment, mode = row
+    def on_truth(self, t_s: float, *row: float) -> None:
+        x, y, heading, v, omega, v_left, v_right, segment, mode = row
         self.recorder.truth(
-            t,
+            t_s,
             x,
             y,
             heading,

@@ -10,6 +10,7 @@ import signal
 import sys
 import time
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
@@ -21,12 +22,15 @@ from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.runtime import Runtime, default_estimator
 from altar.tls import TlsError
 
+if TYPE_CHECKING:
+    from altar.recorder.robot import RecordOptions, RobotRecorder
+
 log = logging.getLogger(__name__)
 
 FIRST_SAMPLES_TIMEOUT_S = 30.0
 
 
-def run_hardware(args: argparse.Namespace) -> int:
+def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) -> int:
     try:
         config = load_robot_config(args.config)
     except ConfigError as e:
@@ -41,7 +45,7 @@ def run_hardware(args: argparse.Namespace) -> int:
         )
     config = replace(config, runtime=runtime_config)
     try:
-        return asyncio.run(_run(config))
+        return asyncio.run(_run(config, record))
     except (CalibrationError, ValueError, TlsError) as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
@@ -51,10 +55,17 @@ def _utc_day_s() -> float:
     return time.time() % 86400.0
 
 
-async def _run(config: RobotConfig) -> int:
+async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
     clock = WallClock()
     runtime = Runtime(config.runtime, clock, estimator_factory=default_estimator)
     runtime.check_listen_policy()  # before touching any device
+    recorder: RobotRecorder | None = None
+    if record is not None:
+        from altar.recorder.robot import open_robot_recorder
+
+        recorder = open_robot_recorder(runtime, record)
+        if recorder.sinks_paths:
+            print(f"altar robot: recording into {recorder.sinks_paths[0]}", flush=True)
     topics = runtime.topics
     gps = Mb100Driver(
         Mb100Config(
@@ -83,7 +94,11 @@ async def _run(config: RobotConfig) -> int:
         ),
         clock=clock.now,
     )
-    GpsNode(topics, gps, _utc_day_s)
+    if recorder is not None:
+        recorder.tap_gps(gps)
+        recorder.tap_compass(compass)
+        recorder.tap_base(base)
+    GpsNode(topics, gps, _utc_day_s if recorder is None else recorder.tap_utc(_utc_day_s))
     MagnetometerNode(topics, compass, lambda: runtime.controller.calibration)
     RobuRoc4Node(topics, base)
     loop = asyncio.get_running_loop()
@@ -133,6 +148,8 @@ async def _run(config: RobotConfig) -> int:
         await base.stop()
         await gps.stop()
         await compass.stop()
+        if recorder is not None:
+            recorder.close()
         c = runtime.controller
         log.log(
             logging.WARNING if c.overruns else logging.INFO,

@@ -14,7 +14,7 @@ import logging
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
@@ -32,6 +32,9 @@ from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
 from altar.sim.scenario import DEFAULT_ORIGIN, Scenario, parse_scenario
 from altar.sim.trajectory import COLUMNS
 from altar.sim.world import World
+
+if TYPE_CHECKING:
+    from altar.recorder.robot import RecordOptions, RobotRecorder
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +76,8 @@ class SimulatedRobotOptions:
     link_loss: str = "hold"
     battery_low_pct: int = 20
     battery_low_hold: bool = False
+    #: The flight recorder (altar.recorder): an MCAP file, and/or Foxglove's live view.
+    record: RecordOptions | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -131,6 +136,13 @@ class SimulatedRobot:
             estimator_factory=estimator_factory,
             calibration=calibration,
         )
+        self.recorder: RobotRecorder | None = None
+        if options.record is not None:
+            from altar.recorder.robot import open_robot_recorder
+
+            self.recorder = open_robot_recorder(
+                self.runtime, options.record, source="simulated-robot"
+            )
         self.gps_emulator = GpsEmulator(self.world, tmp / "gps")
         self.compass_emulator = CompassEmulator(self.world, tmp / "compass")
         self.base_emulator = RobuboxEmulator(
@@ -145,7 +157,15 @@ class SimulatedRobot:
         self.base_driver: RobuboxDriver | None = None
         utc_t0 = Mb100Params().utc_at_t0_s
         topics = self.runtime.topics
-        self.gps_node = GpsNode(topics, self.gps_driver, lambda: utc_t0 + self.clock.now())
+
+        def utc_day_s() -> float:
+            return utc_t0 + self.clock.now()
+
+        if self.recorder is not None:
+            self.recorder.tap_gps(self.gps_driver)
+            self.recorder.tap_compass(self.compass_driver)
+            utc_day_s = self.recorder.tap_utc(utc_day_s)
+        self.gps_node = GpsNode(topics, self.gps_driver, utc_day_s)
         self.magnetometer_node = MagnetometerNode(
             topics, self.compass_driver, lambda: self.runtime.controller.calibration
         )
@@ -169,6 +189,21 @@ class SimulatedRobot:
         mode = self.runtime.controller.mode
         while world.t + 0.005 <= t:
             world.step()
+            if self.recorder is not None:
+                st = world.state
+                v, w = world.true_speeds()
+                self.recorder.truth(
+                    world.t,
+                    st.x_m,
+                    st.y_m,
+                    st.heading_rad,
+                    v=v,
+                    omega=w,
+                    v_left=st.v_left_mps,
+                    v_right=st.v_right_mps,
+                    segment=segment,
+                    mode=mode,
+                )
             if self._log is not None:
                 st = world.state
                 v, w = world.true_speeds()
@@ -202,6 +237,8 @@ class SimulatedRobot:
             RobuboxConfig(host=host, port=port, local_host="127.0.0.1"), clock=self.clock.now
         )
         self.base_node = RobuRoc4Node(self.runtime.topics, self.base_driver)
+        if self.recorder is not None:
+            self.recorder.tap_base(self.base_driver)
         # The clock and the world must run while drivers configure and the base handshakes.
         self._task = asyncio.create_task(self.runtime.run(), name="runtime")
         await self.gps_driver.start()
@@ -267,4 +304,6 @@ class SimulatedRobot:
             self._log_file.close()
             self._log_file = None
             self._log = None
+        if self.recorder is not None:
+            self.recorder.close()
         self._tmp.cleanup()

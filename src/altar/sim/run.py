@@ -62,9 +62,8 @@ class RunRecorder(Protocol):
         self, chain: OnboardChain, controller: str, params: VehicleParams
     ) -> OnboardChain: ...
 
-    def on_truth(
-        self, row: tuple[float, float, float, float, float, float, float, float, int, int]
-    ) -> None: ...
+    def on_truth(self, t_s: float, *row: float) -> None:
+        """One true trajectory row (trajectory.COLUMNS, from x on), each dynamics step."""
 
 
 def _passthrough(p: VehicleParams) -> Estimator:
@@ -159,8 +158,16 @@ def simulate(
         )
         if recorder is not None:
             recorder.on_truth(
-                (t, st.x_m, st.y_m, st.heading_rad, v, omega, st.v_left_mps, st.v_right_mps)
-                + (segment, mode)
+                t,
+                st.x_m,
+                st.y_m,
+                st.heading_rad,
+                v,
+                omega,
+                st.v_left_mps,
+                st.v_right_mps,
+                segment,
+                mode,
             )
         if ended:
             if abs(v) < STANDSTILL_SPEED_MPS:
