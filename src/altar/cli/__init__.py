@@ -25,6 +25,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.dashboard_cmd",
     "altar.cli.demo_web_cmd",
     "altar.cli.acceptance_cmd",
+    "altar.cli.log_cmd",
+    "altar.cli.replay_cmd",
 )
 
 

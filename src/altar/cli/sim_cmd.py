@@ -50,6 +50,11 @@ def register(sub: Any) -> None:
         "the others: fusion)",
     )
     p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")
+    p.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        help="record the run (chain inputs and outputs, true pose) for `altar log` / `replay`",
+    )
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write path.png, xte.png and finish.png there")
     p.add_argument(
@@ -92,7 +97,22 @@ def run(args: argparse.Namespace) -> int:
 
     from altar.sim.run import simulate  # imported late: `altar --help` stays fast
 
-    result = simulate(scenario, controller, args.speed_scale, estimator=args.estimator)
+    recorder = None
+    if args.record:
+        if not args.record.endswith(".mcap"):
+            return _fail(f"--record {args.record}: the file name must end in .mcap")
+        from altar.recorder.sim import SimRecorder
+
+        recorder = SimRecorder.to_file(Path(args.record), scenario)
+        if recorder.failed is not None:
+            return _fail(f"--record {recorder.failed}")
+    result = simulate(
+        scenario, controller, args.speed_scale, estimator=args.estimator, recorder=recorder
+    )
+    if recorder is not None:
+        recorder.close()
+        if recorder.failed is not None:
+            return _fail(f"--record {recorder.failed}")
     scoring = score(result.trajectory, scenario.waypoints, scenario.duration_limit_s)
     if args.log:
         try:

@@ -76,6 +76,7 @@ class McapSink:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._last_flush = wall()
+        self._current = path
         self._guard(lambda: self._open_file(path))
 
     # --- public API --------------------------------------------------------------------------
@@ -117,7 +118,7 @@ class McapSink:
         try:
             action()
         except OSError as e:
-            self._fail(f"{self.paths[-1] if self.paths else '?'}: {e.strerror or e}")
+            self._fail(f"{self._current}: {e.strerror or e}")
 
     def _fail(self, reason: str) -> None:
         self._writer = None
@@ -127,12 +128,14 @@ class McapSink:
             self._stream = None
         if self.stopped is None:
             self.stopped = reason
-            log.error("recorder stopped: %s", reason)
+            log.debug("recorder stopped: %s", reason)  # the owner reports it
             if self.on_stop is not None:
                 self.on_stop(reason)
 
     def _open_file(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        self._current = path
+        if self.rotation is not None:
+            self.rotation.directory.mkdir(parents=True, exist_ok=True)
         self._stream = self._opener(path)
         self.paths.append(path)
         writer = Writer(self._stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)

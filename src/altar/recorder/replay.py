@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 from altar.control.chain import ChainOutput, ChainParams, OnboardChain
@@ -31,7 +32,7 @@ from altar.estimation.passthrough import PassthroughEstimator
 from altar.guidance.registry import make_controller
 from altar.planning.route import Route, RouteParams
 from altar.recorder import schemas as ch
-from altar.recorder.codec import bits, build, from_bits, to_float
+from altar.recorder.codec import bits, build, from_bits, plain, to_float
 from altar.recorder.reader import LogError, RunLog
 from altar.vehicle.params import VehicleParams
 
@@ -199,3 +200,38 @@ def replay(
         )
     outputs = run_inputs(build_chain(chosen), inputs)
     return compare(outputs, commands, what_if)
+
+
+def setup_from_robot_config(path: Path, recorded: ChainSetup) -> ChainSetup:
+    """A what-if setup from a robot.toml, built as the robot's Runtime builds its chain."""
+    from altar.estimation.select import estimator_for_controller
+    from altar.geo import LocalFrame
+    from altar.runtime.config import ConfigError, load_robot_config
+
+    try:
+        rt = load_robot_config(path).runtime
+    except ConfigError as e:
+        raise LogError(str(e)) from None
+    failsafe = rt.failsafe
+    if rt.planner.geofence and rt.planner.origin is not None:
+        frame = LocalFrame.at(*rt.planner.origin)
+        fence = tuple(frame.to_local(*p) for p in rt.planner.geofence)
+        failsafe = replace(failsafe, geofence_local=fence)
+    estimator = estimator_for_controller(rt.controller)
+    params = (
+        plain(FusionParams(antenna_m=rt.antenna_m, half_track_m=rt.vehicle.half_track_m))
+        if estimator == "fusion"
+        else None
+    )
+    return ChainSetup(
+        controller=rt.controller,
+        estimator=estimator,
+        estimator_params=params,
+        chain_params=ChainParams(
+            failsafe=failsafe,
+            speed_scale=rt.speed_scale,
+            control_period_s=rt.control.control_period_s,
+        ),
+        route_params=recorded.route_params,
+        vehicle=rt.vehicle,
+    )

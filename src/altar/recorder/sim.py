@@ -22,6 +22,14 @@ class SimRecorder:
         self.recorder = recorder
         self.scenario = scenario
 
+    @property
+    def failed(self) -> str | None:
+        """Why the file sink stopped (a write error), or None."""
+        for sink in self.recorder.sinks:
+            if isinstance(sink, McapSink) and sink.stopped is not None:
+                return sink.stopped
+        return None
+
     @classmethod
     def to_file(
         cls, path: Path, scenario: Scenario, extra_sinks: tuple[Sink, ...] = ()
