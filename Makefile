@@ -27,7 +27,7 @@ lint: venv
 # The shell is type-checked strictly too; only pyserial, pyproj's and playwright's missing stubs
 # are tolerated there.
 SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
-        src/altar/sim src/altar/drivers src/altar/dashboard
+        src/altar/sim src/altar/drivers src/altar/dashboard src/altar/recorder
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))

@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 Opener = Callable[[Path], IO[bytes]]
 
 
-def _open(path: Path) -> IO[bytes]:
+def open_file(path: Path) -> IO[bytes]:
     return open(path, "wb")
 
 
@@ -53,7 +53,7 @@ class McapSink:
         flush_period_s: float = 0.5,
         chunk_size: int = 512 * 1024,
         wall: Callable[[], float] = time.monotonic,
-        opener: Opener = _open,
+        opener: Opener = open_file,
         on_stop: Callable[[str], None] | None = None,
         profile: str = "altar",
     ) -> None:
@@ -148,6 +148,7 @@ class McapSink:
             writer.add_metadata(name, data)
         for name, media_type, blob in self._attachments:
             writer.add_attachment(now, now, name, media_type, blob)
+        self._stream.flush()  # the header on disk at once: even an early crash leaves an MCAP
         self._prune()
 
     def _write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None:

@@ -23,7 +23,7 @@ from altar.protocol.codes import SystemErrorCode
 from altar.recorder import schemas as ch
 from altar.recorder.chain_tap import RecordingChain, chain_description
 from altar.recorder.codec import plain
-from altar.recorder.mcap_sink import McapSink, Rotation
+from altar.recorder.mcap_sink import McapSink, Opener, Rotation, open_file
 from altar.recorder.recorder import Recorder, Sink
 from altar.recorder.schemas import ChannelSpec
 from altar.runtime.runtime import Runtime
@@ -187,10 +187,17 @@ class RobotRecorder:
         # The frame can appear with the first waypoint (no configured origin) or go on a clear.
         self.recorder.frame = self.runtime.planner.frame
         self.recorder.chain_output(out)
-        if not self._server_tapped and self.runtime.server is not None:
-            self._server_tapped = True
-            self.runtime.server.request_tap = self._on_request
+        if not self._server_tapped:
+            self.tap_server()
         self.recorder.tick()
+
+    def tap_server(self) -> None:
+        """Record the MCC server's requests (call right after it starts; the control cycle
+        also checks, for launchers that do not)."""
+        server = self.runtime.server
+        if server is not None and not self._server_tapped:
+            self._server_tapped = True
+            server.request_tap = self._on_request
 
     # --- topics -------------------------------------------------------------------------------
     def _on_gps(self, m: GpsPosition) -> None:
@@ -251,6 +258,8 @@ class RecordOptions:
     keep: int | None = None
     foxglove: tuple[str, int] | None = None
     config_text: str | None = None
+    #: How files are opened (fault injection in tests: a disk that fills up).
+    opener: Opener | None = None
 
     def __post_init__(self) -> None:
         if self.path is None and self.directory is None and self.foxglove is None:
@@ -288,7 +297,13 @@ def open_robot_recorder(
                 int(options.max_mb * 1e6),
                 options.keep,
             )
-        file_sink = McapSink(path, rotation=rotation, on_stop=stopped, profile=f"altar-{source}")
+        file_sink = McapSink(
+            path,
+            rotation=rotation,
+            on_stop=stopped,
+            profile=f"altar-{source}",
+            opener=options.opener or open_file,
+        )
         sinks.append(file_sink)
     if options.foxglove is not None:
         from altar.recorder.live import LiveView

@@ -131,6 +131,8 @@ async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
                 return 1
             await asyncio.sleep(0.05)
         server = await runtime.start_server()
+        if recorder is not None:
+            recorder.tap_server()
         print(
             f"altar robot: MCC port open on {config.runtime.listen_host}:{server.port}",
             flush=True,

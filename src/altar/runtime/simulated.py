@@ -250,6 +250,8 @@ class SimulatedRobot:
                 self.runtime.planner.add_waypoint(*frame.to_latlon(x, y))
         await self._wait_ready()
         await self.runtime.start_server()
+        if self.recorder is not None:
+            self.recorder.tap_server()
         log.info("simulated robot ready: MCC port %s:%d", o.listen_host, self.port)
 
     async def _wait_ready(self) -> None:
