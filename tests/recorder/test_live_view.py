@@ -12,7 +12,6 @@ import pytest
 import websockets
 
 from altar.cli.robot_cmd import record_options
-from altar.recorder import schemas as ch
 from altar.recorder.live import LiveView, check_live_policy, parse_live_address
 from altar.recorder.recorder import Recorder
 
@@ -100,7 +99,7 @@ def test_hardware_records_by_default_into_logs_rotated(tmp_path):
     assert one.path == Path(tmp_path / "a.mcap") and one.max_mb is None
     with pytest.raises(ValueError, match="need a recording"):
         record_options(_args(record_keep=3), None)
-    with pytest.raises(ValueError, match=".mcap"):
+    with pytest.raises(ValueError, match=r"\.mcap"):
         record_options(_args(record=str(tmp_path / "a.txt")), None)
     with pytest.raises(ValueError, match="--insecure"):
         record_options(_args(foxglove="0.0.0.0:8765"), None)

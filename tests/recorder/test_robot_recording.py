@@ -20,7 +20,7 @@ from altar.protocol import GuidanceFlag, GuidanceStatus, SensorId
 from altar.protocol.codes import SystemErrorCode
 from altar.recorder import schemas as ch
 from altar.recorder.reader import read_log
-from altar.recorder.replay import replay
+from altar.recorder.replay import chain_inputs, replay
 from altar.recorder.robot import RecordOptions, strip_secrets
 from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions
 from altar.sim.scenario import parse_scenario
@@ -88,10 +88,10 @@ def test_the_driven_route_opens_with_location_fixes_at_the_gps_rate(route_run):
     t = [m.log_time_ns / 1e9 for m in log.messages if m.topic == "/gps/fix"]
     gaps = [b - a for a, b in itertools.pairwise(t)]
     assert statistics.median(gaps) == pytest.approx(0.05, abs=0.01)  # the MB100's 20 Hz
-    lines = [r["data"] for r in log.topic(ch.RAW_GPS.topic) if r["dir"] == "rx"]
+    lines = [i[2] for r in log.topic(ch.RAW_GPS.topic) for i in r["items"] if i[1] == "rx"]
     assert all(line.endswith("\n") for line in lines)
     assert sum(line.startswith("$PASHR,POS") for line in lines) >= counts["/gps/fix"]
-    base = {r["dir"] for r in log.topic(ch.RAW_BASE.topic)}
+    base = {i[1] for r in log.topic(ch.RAW_BASE.topic) for i in r["items"]}
     assert base == {"rx", "tx"}  # PURE telegrams both ways
     events = list(log.topic(ch.EVENT.topic))
     assert any(e["kind"] == "route" for e in events)
@@ -151,11 +151,11 @@ def test_calibration_mode_manual_driving_and_the_dead_man_replay_identically(tmp
 
     asyncio.run(main())
     log = read_log(path)
-    kinds = {r["kind"] for r in log.topic(ch.CHAIN_INPUT.topic)}
+    kinds = {r["kind"] for r in chain_inputs(log)}
     assert {"set_mode", "set_manual", "reset_estimator", "utc"} <= kinds
     zeros = [
         r
-        for r in log.topic(ch.CHAIN_INPUT.topic)
+        for r in chain_inputs(log)
         if r["kind"] == "set_manual" and r["v_mps"] == 0.0
     ]
     assert zeros  # the dead-man's zeroing is an input like any other

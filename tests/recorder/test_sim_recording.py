@@ -11,11 +11,11 @@ import pytest
 from altar.cli import main
 from altar.control.limits import LimiterParams
 from altar.recorder import schemas as ch
-from altar.recorder.logtools import export_csv
+from altar.recorder.logtools import export_csv, truth_rows
 from altar.recorder.mcap_sink import McapSink
 from altar.recorder.reader import read_log
 from altar.recorder.recorder import Recorder
-from altar.recorder.replay import recorded_setup, replay
+from altar.recorder.replay import chain_inputs, recorded_setup, replay
 from altar.recorder.sim import SimRecorder
 from altar.sim.run import simulate
 from altar.sim.scenario import parse_scenario
@@ -63,9 +63,9 @@ def test_recording_uses_foxglove_schemas_and_holds_the_run(recorded):
     assert names["/gps/fix"] == names["/pose/fix"] == "foxglove.LocationFix"
     assert names["/tf"] == "foxglove.FrameTransform" and names["/log"] == "foxglove.Log"
     counts = log.counts
-    fixes = [r for r in log.topic(ch.CHAIN_INPUT.topic) if r["kind"] == "position"]
+    fixes = [r for r in chain_inputs(log) if r["kind"] == "position"]
     assert counts["/gps/fix"] == len(fixes) > 100  # one LocationFix per fix received
-    assert counts["/truth/pose"] == len(result.trajectory.t)
+    assert len(truth_rows(log)) == len(result.trajectory.t)
     frames = {r["child_frame_id"] for r in log.topic("/tf")}
     assert frames == {"base_link", "truth"}
     fix = next(log.topic("/gps/fix"))

@@ -23,20 +23,32 @@ T = TypeVar("T")
 _NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 
 
+_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _field_names(cls: type) -> tuple[str, ...]:
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = _FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls))
+    return names
+
+
 def plain(value: Any) -> Any:
     """A JSON-ready copy: dataclasses as dicts, tuples as lists, non-finite floats as strings."""
-    if isinstance(value, bool) or value is None or isinstance(value, str):
+    kind = type(value)
+    # The common cases first: this runs for every recorded message, 20 times a second each.
+    if kind is float:
+        if value - value == 0.0:  # finite (inf − inf and nan − nan are nan)
+            return value
+        return "nan" if value != value else ("inf" if value > 0 else "-inf")
+    if kind is int or kind is str or kind is bool or value is None:
         return value
+    if kind in _FIELDS or (dataclasses.is_dataclass(value) and not isinstance(value, type)):
+        return {name: plain(getattr(value, name)) for name in _field_names(kind)}
     if isinstance(value, enum.Enum):
         return plain(value.value)
-    if isinstance(value, float):
-        if math.isfinite(value):
-            return value
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, int):
-        return value
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, float | int):
+        return plain(float(value)) if isinstance(value, float) else int(value)
     if isinstance(value, dict):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple | frozenset | set):

@@ -9,6 +9,7 @@ from typing import Any
 from altar.recorder import schemas as ch
 from altar.recorder.codec import to_float
 from altar.recorder.reader import LogError, RunLog
+from altar.recorder.replay import chain_inputs
 from altar.sim.trajectory import Trajectory
 
 
@@ -50,27 +51,17 @@ def trajectory(log: RunLog) -> Trajectory:
     else from the estimate (`/estimator/state`, wheel speeds from v and ω, the configured half
     track) with segment and mode from the commands."""
     tr = Trajectory()
-    truth = list(log.topic(ch.TRUTH.topic))
+    truth = truth_rows(log)
     if truth:
         for r in truth:
-            tr.append(
-                to_float(r["t"]),
-                to_float(r["x_m"]),
-                to_float(r["y_m"]),
-                to_float(r["heading_rad"]),
-                to_float(r["v"]),
-                to_float(r["omega"]),
-                to_float(r["v_left"]),
-                to_float(r["v_right"]),
-                int(r["segment"]),
-                int(r["mode"]),
-            )
+            t, x, y, h, v, w, vl, vr = (float(c) for c in r[:8])
+            tr.append(t, x, y, h, v, w, vl, vr, int(r[8]), int(r[9]))
         return tr
     vehicle = log.meta("altar.chain").get("vehicle") or {}
     c = float(vehicle.get("half_track_m", 0.34))
     commands = list(log.topic(ch.COMMAND.topic))
-    for i, e in enumerate(log.topic(ch.ESTIMATE.topic)):
-        if to_float(e["position_age_s"]) == math.inf:
+    for i, e in enumerate(estimates(log, positioned=False)):
+        if not _positioned(e):
             continue
         cmd = commands[i] if i < len(commands) else {"segment": -1, "mode": 2}
         v, w = to_float(e["v_mps"]), to_float(e["omega_radps"])
@@ -87,6 +78,21 @@ def trajectory(log: RunLog) -> Trajectory:
             int(cmd["mode"]),
         )
     return tr
+
+
+def truth_rows(log: RunLog) -> list[list[float]]:
+    """The simulated world's true trajectory rows (recorder.TRUTH_COLUMNS), in order."""
+    return [row for m in log.topic(ch.TRUTH.topic) for row in m["rows"]]
+
+
+def _positioned(e: dict[str, Any]) -> bool:
+    age = e["position_age_s"]  # null: no position yet (display channels write inf as null)
+    return age is not None and math.isfinite(float(age))
+
+
+def estimates(log: RunLog, *, positioned: bool = True) -> list[dict[str, Any]]:
+    out = [m["estimate"] for m in log.topic(ch.ESTIMATE.topic)]
+    return [e for e in out if _positioned(e)] if positioned else out
 
 
 def export_path(out: Path, source: str) -> Path:
@@ -109,7 +115,7 @@ def export_csv(log: RunLog, out: Path) -> tuple[Path, str, int]:
 def route_of(log: RunLog) -> list[tuple[float, float]]:
     """The last route the chain was given (local m)."""
     wps: list[tuple[float, float]] = []
-    for r in log.topic(ch.CHAIN_INPUT.topic):
+    for r in chain_inputs(log):
         if r["kind"] == "route" and r["waypoints"]:
             wps = [(to_float(x), to_float(y)) for x, y in r["waypoints"]]
     return wps
@@ -123,11 +129,11 @@ def plot(log: RunLog, out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    est = [e for e in log.topic(ch.ESTIMATE.topic) if to_float(e["position_age_s"]) < math.inf]
+    est = estimates(log)
     cmds = list(log.topic(ch.COMMAND.topic))
-    diags = list(log.topic(ch.DIAGNOSTICS.topic))
-    truth = list(log.topic(ch.TRUTH.topic))
-    inputs = list(log.topic(ch.CHAIN_INPUT.topic))
+    diags = [{"t": c["t"], **c["diagnostics"]} for c in cmds]
+    truth = [{"t": r[0], "x_m": r[1], "y_m": r[2], "v": r[4]} for r in truth_rows(log)]
+    inputs = chain_inputs(log)
     events = list(log.topic(ch.EVENT.topic))
     name = log.paths[0].name
     written: list[Path] = []

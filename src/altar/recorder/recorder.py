@@ -13,6 +13,8 @@ import math
 from collections.abc import Sequence
 from typing import Any, Protocol
 
+import orjson
+
 from altar.control.chain import ChainOutput
 from altar.geo import LocalFrame
 from altar.recorder import schemas as ch
@@ -23,6 +25,8 @@ log = logging.getLogger(__name__)
 
 #: Position standard deviation (m) reported with a GPS fix, by position mode (protocol numbers).
 FIX_SIGMA_M = {3: 0.02, 2: 0.2, 1: 0.5, 0: 2.0}
+#: The columns of a /truth/pose row: simulation.md's trajectory CSV.
+TRUTH_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "v_left", "v_right", "segment", "mode")
 FOXGLOVE_LEVELS = {logging.DEBUG: 1, logging.INFO: 2, logging.WARNING: 3, logging.ERROR: 4}
 
 
@@ -67,6 +71,9 @@ class Recorder:
         self.seq = 0
         self.counts: dict[str, int] = {}
         self._t_last = 0.0
+        self._inputs: list[dict[str, Any]] = []
+        self._raw: dict[str, tuple[ChannelSpec, list[list[Any]]]] = {}
+        self._truth: list[tuple[float, ...]] = []
         self._mode: int | None = None
         self._safety_stop: int | None = None
 
@@ -75,7 +82,10 @@ class Recorder:
         return max(0, round((self.epoch_s + t_s) * 1e9))
 
     def emit(self, spec: ChannelSpec, t_s: float, message: Any) -> None:
-        data = dumps(message)
+        """One message. orjson encodes dataclasses natively and fast (the control loop's budget
+        is tight); it writes non-finite floats as null, so exact values that replay needs
+        (chain inputs) go through `codec.plain` first."""
+        data = orjson.dumps(message)
         t_ns = self.ns(t_s)
         for sink in self.sinks:
             sink.write(spec, t_ns, data)
@@ -96,23 +106,57 @@ class Recorder:
             sink.tick()
 
     def close(self) -> None:
+        self.flush_batches()
+        if self._inputs:
+            self._flush_inputs()
         for sink in self.sinks:
             sink.close()
 
+    def _flush_inputs(self) -> None:
+        self.seq += 1
+        self.emit(ch.CHAIN_INPUT, self._t_last, {"seq": self.seq, "inputs": self._inputs})
+        self._inputs = []
+
+    def flush_batches(self) -> None:
+        """Write what is gathered per cycle: raw device bytes, true-pose rows."""
+        for spec, items in self._raw.values():
+            if items:
+                self.emit(spec, items[0][0], {"t": items[0][0], "items": items})
+        self._raw = {}
+        rows = self._truth
+        if rows:
+            last = rows[-1]
+            self.emit(
+                ch.TRUTH,
+                last[0],
+                {
+                    "t": last[0],
+                    "x_m": last[1],
+                    "y_m": last[2],
+                    "heading_rad": last[3],
+                    "columns": TRUTH_COLUMNS,
+                    "rows": rows,
+                },
+            )
+            self.transform(last[0], "truth", last[1], last[2], last[3])
+            self._truth = []
+
     # --- the chain ----------------------------------------------------------------------------
     def chain_input(self, kind: str, t_s: float | None, payload: dict[str, Any]) -> None:
-        self.seq += 1
+        """Inputs are gathered and written as one message per step (fewer, larger messages
+        cost the control loop less), in the order they were made."""
         if t_s is not None:
             self._t_last = t_s
-        self.emit(
-            ch.CHAIN_INPUT, self._t_last, {"seq": self.seq, "kind": kind, "t": t_s, **payload}
-        )
+        self._inputs.append({"kind": kind, "t": t_s, **payload})
+        if kind == "step":
+            self._flush_inputs()
         if kind == "position" and self.gps_from_chain and self.frame is not None:
             m = payload["m"]
             lat, lon = self.frame.to_latlon(m["x_m"], m["y_m"])
             self.gps_fix(self._t_last, lat, lon, int(m["position_mode"]))
 
     def chain_output(self, out: ChainOutput) -> None:
+        self.flush_batches()
         t = out.t_s
         self.emit(
             ch.COMMAND,
@@ -127,11 +171,11 @@ class Recorder:
                 "segment": out.segment_index,
                 "route_active": out.route_active,
                 "route_finished": out.route_finished,
+                "diagnostics": out.diagnostics,
             },
         )
-        self.emit(ch.DIAGNOSTICS, t, {"t": t, **plain(out.diagnostics)})
         est = out.estimate
-        self.emit(ch.ESTIMATE, t, {"kind": type(est).__name__, **plain(est)})
+        self.emit(ch.ESTIMATE, t, {"kind": type(est).__name__, "estimate": est})
         if est.has_position:
             self.transform(t, "base_link", est.x_m, est.y_m, est.heading_rad)
             if self.frame is not None:
@@ -212,17 +256,20 @@ class Recorder:
         self.location(ch.GPS_FIX, t_s, "gps_antenna", lat_deg, lon_deg, position_mode)
 
     def measurement(self, spec: ChannelSpec, t_s: float, message: Any) -> None:
-        self.emit(spec, t_s, {"type": type(message).__name__, **plain(message)})
+        self.emit(spec, t_s, {"type": type(message).__name__, "value": message})
 
-    def truth(self, t_s: float, x_m: float, y_m: float, heading_rad: float, **more: float) -> None:
-        self.emit(
-            ch.TRUTH, t_s, {"t": t_s, "x_m": x_m, "y_m": y_m, "heading_rad": heading_rad, **more}
-        )
-        self.transform(t_s, "truth", x_m, y_m, heading_rad)
+    def truth(self, row: tuple[float, ...]) -> None:
+        """One row of the true trajectory (TRUTH_COLUMNS); written with the next cycle's."""
+        self._truth.append(row)
 
     def raw(self, spec: ChannelSpec, t_s: float, direction: str, data: bytes) -> None:
+        """Raw bytes, gathered per channel and written once per cycle as [t, dir, data] items
+        (NMEA as text, PURE telegrams as hex)."""
         text = data.decode("ascii", "replace") if spec is not ch.RAW_BASE else data.hex()
-        self.emit(spec, t_s, {"t": t_s, "dir": direction, "data": text})
+        entry = self._raw.get(spec.topic)
+        if entry is None:
+            entry = self._raw[spec.topic] = (spec, [])
+        entry[1].append([t_s, direction, text])
 
     def mcc_command(self, t_s: float, peer: str, request: Any, response: Any) -> None:
         self.emit(

@@ -106,9 +106,9 @@ def build_chain(setup: ChainSetup) -> OnboardChain:
 
 
 def chain_inputs(log: RunLog) -> list[dict[str, Any]]:
-    inputs = list(log.topic(ch.CHAIN_INPUT.topic))
-    inputs.sort(key=lambda r: int(r["seq"]))
-    return inputs
+    """Every recorded chain call, in order (the file holds them in one message per step)."""
+    batches = sorted(log.topic(ch.CHAIN_INPUT.topic), key=lambda r: int(r["seq"]))
+    return [entry for batch in batches for entry in batch["inputs"]]
 
 
 def run_inputs(chain: OnboardChain, inputs: Iterable[dict[str, Any]]) -> list[ChainOutput]:

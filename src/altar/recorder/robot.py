@@ -176,8 +176,22 @@ class RobotRecorder:
 
         return tapped
 
-    def truth(self, t_s: float, x_m: float, y_m: float, heading_rad: float, **more: float) -> None:
-        self.recorder.truth(t_s, x_m, y_m, heading_rad, **more)
+    def truth(
+        self,
+        t_s: float,
+        x_m: float,
+        y_m: float,
+        heading_rad: float,
+        *,
+        v: float,
+        omega: float,
+        v_left: float,
+        v_right: float,
+        segment: int,
+        mode: int,
+    ) -> None:
+        """The simulated world's true pose, each dynamics step (simulation.md's columns)."""
+        self.recorder.truth((t_s, x_m, y_m, heading_rad, v, omega, v_left, v_right, segment, mode))
 
     # --- ChainListener ------------------------------------------------------------------------
     def chain_input(self, kind: str, t_s: float | None, payload: dict[str, Any]) -> None:

@@ -97,9 +97,9 @@ LOG_CH = _spec("/log", LOG)
 #: Every input of the onboard chain, in order, with exact times: what `altar replay` feeds.
 CHAIN_INPUT = _spec("/chain/input", _altar("altar.ChainInput", "one input of the onboard chain"))
 COMMAND = _spec(
-    "/control/command", _altar("altar.ChainCommand", "the chain's limited command per cycle")
+    "/control/command",
+    _altar("altar.ChainCommand", "the chain's limited command per cycle, with diagnostics"),
 )
-DIAGNOSTICS = _spec("/control/diagnostics", _altar("altar.Diagnostics", "controller diagnostics"))
 ESTIMATE = _spec("/estimator/state", _altar("altar.Estimate", "the estimator's output per cycle"))
 EVENT = _spec("/events", _altar("altar.Event", "mode changes, failsafes and alerts"))
 MCC = _spec("/mcc/command", _altar("altar.MccCommand", "a request from an MCC and its peer"))
@@ -113,4 +113,4 @@ RAW_BASE = _spec("/raw/base", _altar("altar.PureTelegram", "a robuBOX datagram, 
 TRUTH = _spec("/truth/pose", _altar("altar.TruePose", "the simulated world's true pose"))
 
 #: The channels `altar replay` does not need (a file stripped of them must still replay).
-DERIVED_TOPICS = frozenset({COMMAND.topic, DIAGNOSTICS.topic, ESTIMATE.topic, TF.topic})
+DERIVED_TOPICS = frozenset({COMMAND.topic, ESTIMATE.topic, TF.topic, POSE_FIX.topic})

@@ -55,19 +55,7 @@ class SimRecorder:
         return RecordingChain.adopt(chain, rec)
 
     def on_truth(self, t_s: float, *row: float) -> None:
-        x, y, heading, v, omega, v_left, v_right, segment, mode = row
-        self.recorder.truth(
-            t_s,
-            x,
-            y,
-            heading,
-            v=v,
-            omega=omega,
-            v_left=v_left,
-            v_right=v_right,
-            segment=segment,
-            mode=mode,
-        )
+        self.recorder.truth((t_s, *row))
 
     def close(self) -> None:
         self.recorder.close()
