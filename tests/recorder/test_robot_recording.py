@@ -84,14 +84,16 @@ def test_the_driven_route_opens_with_location_fixes_at_the_gps_rate(route_run):
     assert not log.truncated
     counts = log.counts
     assert log.schema_names["/gps/fix"] == "foxglove.LocationFix"
-    assert counts["/gps/fix"] == counts["/measurement/gps"] > 100
+    positions = [r for r in chain_inputs(log) if r["kind"] == "position"]
+    assert counts["/gps/fix"] == len(positions) > 100  # every fix the chain got
     t = [m.log_time_ns / 1e9 for m in log.messages if m.topic == "/gps/fix"]
     gaps = [b - a for a, b in itertools.pairwise(t)]
     assert statistics.median(gaps) == pytest.approx(0.05, abs=0.01)  # the MB100's 20 Hz
-    lines = [i[2] for r in log.topic(ch.RAW_GPS.topic) for i in r["items"] if i[1] == "rx"]
+    raw = [i for r in log.topic(ch.RAW.topic) for i in r["items"]]
+    lines = [i[3] for i in raw if i[1] == "gps" and i[2] == "rx"]
     assert all(line.endswith("\n") for line in lines)
     assert sum(line.startswith("$PASHR,POS") for line in lines) >= counts["/gps/fix"]
-    base = {i[1] for r in log.topic(ch.RAW_BASE.topic) for i in r["items"]}
+    base = {i[2] for i in raw if i[1] == "base"}
     assert base == {"rx", "tx"}  # PURE telegrams both ways
     events = list(log.topic(ch.EVENT.topic))
     assert any(e["kind"] == "route" for e in events)
@@ -153,11 +155,7 @@ def test_calibration_mode_manual_driving_and_the_dead_man_replay_identically(tmp
     log = read_log(path)
     kinds = {r["kind"] for r in chain_inputs(log)}
     assert {"set_mode", "set_manual", "reset_estimator", "utc"} <= kinds
-    zeros = [
-        r
-        for r in chain_inputs(log)
-        if r["kind"] == "set_manual" and r["v_mps"] == 0.0
-    ]
+    zeros = [r for r in chain_inputs(log) if r["kind"] == "set_manual" and r["v_mps"] == 0.0]
     assert zeros  # the dead-man's zeroing is an input like any other
     report = replay(log)
     assert report.cycles > 50 and report.identical == report.cycles

@@ -72,7 +72,7 @@ class Recorder:
         self.counts: dict[str, int] = {}
         self._t_last = 0.0
         self._inputs: list[dict[str, Any]] = []
-        self._raw: dict[str, tuple[ChannelSpec, list[list[Any]]]] = {}
+        self._raw: list[list[Any]] = []
         self._truth: list[tuple[float, ...]] = []
         self._mode: int | None = None
         self._safety_stop: int | None = None
@@ -119,10 +119,10 @@ class Recorder:
 
     def flush_batches(self) -> None:
         """Write what is gathered per cycle: raw device bytes, true-pose rows."""
-        for spec, items in self._raw.values():
-            if items:
-                self.emit(spec, items[0][0], {"t": items[0][0], "items": items})
-        self._raw = {}
+        items = self._raw
+        if items:
+            self.emit(ch.RAW, items[0][0], {"t": items[0][0], "items": items})
+            self._raw = []
         rows = self._truth
         if rows:
             last = rows[-1]
@@ -262,14 +262,11 @@ class Recorder:
         """One row of the true trajectory (TRUTH_COLUMNS); written with the next cycle's."""
         self._truth.append(row)
 
-    def raw(self, spec: ChannelSpec, t_s: float, direction: str, data: bytes) -> None:
-        """Raw bytes, gathered per channel and written once per cycle as [t, dir, data] items
-        (NMEA as text, PURE telegrams as hex)."""
-        text = data.decode("ascii", "replace") if spec is not ch.RAW_BASE else data.hex()
-        entry = self._raw.get(spec.topic)
-        if entry is None:
-            entry = self._raw[spec.topic] = (spec, [])
-        entry[1].append([t_s, direction, text])
+    def raw(self, device: str, t_s: float, direction: str, data: bytes) -> None:
+        """Raw bytes of a device ("gps", "compass": NMEA text; "base": PURE telegrams as hex),
+        gathered and written once per cycle."""
+        text = data.hex() if device == "base" else data.decode("ascii", "replace")
+        self._raw.append([t_s, device, direction, text])
 
     def mcc_command(self, t_s: float, peer: str, request: Any, response: Any) -> None:
         self.emit(

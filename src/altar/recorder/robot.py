@@ -25,9 +25,8 @@ from altar.recorder.chain_tap import RecordingChain, chain_description
 from altar.recorder.codec import plain
 from altar.recorder.mcap_sink import McapSink, Opener, Rotation, open_file
 from altar.recorder.recorder import Recorder, Sink
-from altar.recorder.schemas import ChannelSpec
 from altar.runtime.runtime import Runtime
-from altar.runtime.topics import ControlMode, GpsPosition, SystemError
+from altar.runtime.topics import ControlMode, GpsPosition, Roc4Battery, Roc4IoCard, SystemError
 
 log = logging.getLogger(__name__)
 
@@ -73,21 +72,21 @@ class RecorderLogHandler(logging.Handler):
 class _LineSplitter:
     """Raw chunks → NMEA lines, each stamped with the arrival of the chunk that ended it."""
 
-    def __init__(self, recorder: Recorder, spec: ChannelSpec) -> None:
+    def __init__(self, recorder: Recorder, device: str) -> None:
         self.recorder = recorder
-        self.spec = spec
+        self.device = device
         self._partial = b""
 
     def __call__(self, t_s: float, direction: str, data: bytes) -> None:
         if direction != "rx":
-            self.recorder.raw(self.spec, t_s, direction, data)
+            self.recorder.raw(self.device, t_s, direction, data)
             return
         buf = self._partial + data
         *lines, self._partial = buf.split(b"\n")
         for line in lines:
-            self.recorder.raw(self.spec, t_s, direction, line + b"\n")
+            self.recorder.raw(self.device, t_s, direction, line + b"\n")
         if len(self._partial) > 4096:  # no newline from a confused device: keep it bounded
-            self.recorder.raw(self.spec, t_s, direction, self._partial)
+            self.recorder.raw(self.device, t_s, direction, self._partial)
             self._partial = b""
 
 
@@ -132,17 +131,18 @@ class RobotRecorder:
             recorder.attach("calibration.toml", cal.read_bytes())
         runtime.controller.chain = RecordingChain.adopt(chain, self)
         t = runtime.topics
+        # The decoded GPS, compass and odometry measurements are on /chain/input, as the chain
+        # got them, and their bytes on /raw/*: only the fix's lat/lon and the base's slow
+        # statuses are added here (each message costs the control loop).
         t.gps_position.subscribe(self._on_gps)
-        t.heading.subscribe(lambda m: recorder.measurement(ch.MEAS_HEADING, m.t_rx_s, m))
-        t.velocity.subscribe(lambda m: recorder.measurement(ch.MEAS_ODOMETRY, m.t_s, m))
-        t.battery.subscribe(lambda m: recorder.measurement(ch.MEAS_BASE, m.t_s, m))
-        t.iocard.subscribe(lambda m: recorder.measurement(ch.MEAS_BASE, m.t_s, m))
-        t.position.subscribe(lambda m: recorder.measurement(ch.MEAS_BASE, m.t_s, m))
+        t.battery.subscribe(self._on_base_status)
+        t.iocard.subscribe(self._on_base_status)
         t.system_error.subscribe(self._on_system_error)
         t.control_mode.subscribe(self._on_mode)
         self._log_handler = RecorderLogHandler(recorder, clock)
         logging.getLogger("altar").addHandler(self._log_handler)
         self._server_tapped = False
+        self._last_status: dict[str, tuple[object, ...]] = {}
         self.file_sink: McapSink | None = None
 
     @property
@@ -157,14 +157,14 @@ class RobotRecorder:
 
     # --- taps ---------------------------------------------------------------------------------
     def tap_gps(self, driver: Any) -> None:
-        driver.raw_tap = _LineSplitter(self.recorder, ch.RAW_GPS)
+        driver.raw_tap = _LineSplitter(self.recorder, "gps")
 
     def tap_compass(self, driver: Any) -> None:
-        driver.raw_tap = _LineSplitter(self.recorder, ch.RAW_COMPASS)
+        driver.raw_tap = _LineSplitter(self.recorder, "compass")
 
     def tap_base(self, driver: Any) -> None:
         rec = self.recorder
-        driver.raw_tap = lambda t, d, data: rec.raw(ch.RAW_BASE, t, d, data)
+        driver.raw_tap = lambda t, d, data: rec.raw("base", t, d, data)
 
     def tap_utc(self, utc_day_s: Callable[[], float]) -> Callable[[], float]:
         """Wrap the GPS node's UTC-of-day source: each value it used goes on the chain input."""
@@ -215,8 +215,19 @@ class RobotRecorder:
 
     # --- topics -------------------------------------------------------------------------------
     def _on_gps(self, m: GpsPosition) -> None:
-        self.recorder.measurement(ch.MEAS_GPS, m.t_rx_s, m)
         self.recorder.gps_fix(m.t_rx_s, m.lat_deg, m.lon_deg, m.position_mode)
+
+    def _on_base_status(self, m: Roc4Battery | Roc4IoCard) -> None:
+        # Only changes: the base repeats its battery and IO card statuses many times a second.
+        key = type(m).__name__
+        value = (
+            (m.state, m.remaining_pct)
+            if isinstance(m, Roc4Battery)
+            else (m.front_bumper, m.rear_bumper, m.gamepad_a)
+        )
+        if self._last_status.get(key) != value:
+            self._last_status[key] = value
+            self.recorder.measurement(ch.MEAS_BASE, m.t_s, m)
 
     def _on_system_error(self, m: SystemError) -> None:
         code = int(m.code)

@@ -103,13 +103,12 @@ COMMAND = _spec(
 ESTIMATE = _spec("/estimator/state", _altar("altar.Estimate", "the estimator's output per cycle"))
 EVENT = _spec("/events", _altar("altar.Event", "mode changes, failsafes and alerts"))
 MCC = _spec("/mcc/command", _altar("altar.MccCommand", "a request from an MCC and its peer"))
-MEAS_GPS = _spec("/measurement/gps", _altar("altar.GpsPosition", "decoded GPS fix"))
-MEAS_HEADING = _spec("/measurement/heading", _altar("altar.Heading", "decoded compass reading"))
-MEAS_ODOMETRY = _spec("/measurement/odometry", _altar("altar.Odometry", "decoded base speeds"))
-MEAS_BASE = _spec("/measurement/base", _altar("altar.BaseStatus", "battery, IO card, odometry"))
-RAW_GPS = _spec("/raw/gps", _altar("altar.NmeaLine", "a line from the GPS, as received"))
-RAW_COMPASS = _spec("/raw/compass", _altar("altar.NmeaLine", "a line from the compass"))
-RAW_BASE = _spec("/raw/base", _altar("altar.PureTelegram", "a robuBOX datagram, either way"))
+MEAS_BASE = _spec(
+    "/measurement/base", _altar("altar.BaseStatus", "battery and IO card statuses, on change")
+)
+#: Device bytes of one control cycle, every device on one channel (a message each costs the
+#: control loop): items [t_s, device, "rx"/"tx", data], NMEA lines as text, PURE as hex.
+RAW = _spec("/raw", _altar("altar.RawBytes", "device bytes (gps, compass, base), both ways"))
 TRUTH = _spec("/truth/pose", _altar("altar.TruePose", "the simulated world's true pose"))
 
 #: The channels `altar replay` does not need (a file stripped of them must still replay).
