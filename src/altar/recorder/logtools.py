@@ -227,13 +227,15 @@ def plot(log: RunLog, out_dir: Path) -> list[Path]:
     save(fig, "speed.png")
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    pos_t, pos_r, head_t, head_r = _residuals(inputs, est)
+    params = log.meta("altar.chain").get("estimator_params") or {}
+    arm = params.get("antenna_m") or (0.0, 0.0)
+    pos_t, pos_r, head_t, head_r = _residuals(inputs, est, (float(arm[0]), float(arm[1])))
     a1.plot(pos_t, [r * 1000 for r in pos_r], "b.", ms=2)
-    a1.set_ylabel("|fix − estimate| [mm]")
+    a1.set_ylabel("|GPS fix − antenna| [mm]")
     a1.grid(True, alpha=0.3)
-    a1.set_title(f"{name}: measurement − estimate (the antenna's lever arm included)")
+    a1.set_title(f"{name}: innovations (measurement − prediction from the last estimate)")
     a2.plot(head_t, [math.degrees(r) for r in head_r], "m.", ms=2)
-    a2.set_ylabel("compass − estimate [°]")
+    a2.set_ylabel("compass − (heading + bias) [°]")
     a2.set_xlabel("robot time [s]")
     a2.grid(True, alpha=0.3)
     save(fig, "innovations.png")
@@ -260,13 +262,16 @@ def plot(log: RunLog, out_dir: Path) -> list[Path]:
 
 
 def _residuals(
-    inputs: list[dict[str, Any]], est: list[dict[str, Any]]
+    inputs: list[dict[str, Any]], est: list[dict[str, Any]], antenna_m: tuple[float, float]
 ) -> tuple[list[float], list[float], list[float], list[float]]:
-    """Each GPS fix and compass reading against the last estimate before it."""
+    """Each GPS fix and compass reading against the last estimate before it, as the fusion
+    filter sees them: the fix against the antenna's predicted place (the configured lever arm
+    turned by the heading), the compass against heading + the learnt compass bias."""
     pos_t: list[float] = []
     pos_r: list[float] = []
     head_t: list[float] = []
     head_r: list[float] = []
+    ax, ay = antenna_m
     i = 0
     last: dict[str, Any] | None = None
     for r in inputs:
@@ -279,16 +284,15 @@ def _residuals(
         if last is None:
             continue
         m = r["m"]
+        h = to_float(last["heading_rad"])
         if r["kind"] == "position":
+            px = to_float(last["x_m"]) + ax * math.cos(h) - ay * math.sin(h)
+            py = to_float(last["y_m"]) + ax * math.sin(h) + ay * math.cos(h)
             pos_t.append(t)
-            pos_r.append(
-                math.hypot(
-                    to_float(m["x_m"]) - to_float(last["x_m"]),
-                    to_float(m["y_m"]) - to_float(last["y_m"]),
-                )
-            )
+            pos_r.append(math.hypot(to_float(m["x_m"]) - px, to_float(m["y_m"]) - py))
         else:
-            d = to_float(m["heading_rad"]) - to_float(last["heading_rad"])
+            bias = last.get("compass_bias_rad") or 0.0
+            d = to_float(m["heading_rad"]) - (h + float(bias))
             head_t.append(t)
             head_r.append(math.atan2(math.sin(d), math.cos(d)))
     return pos_t, pos_r, head_t, head_r

@@ -296,7 +296,7 @@ class RecordOptions:
 
 
 def open_robot_recorder(
-    runtime: Runtime, options: RecordOptions, *, source: str = "robot"
+    runtime: Runtime, options: RecordOptions, *, source: str = "robot", scenario: Any = None
 ) -> RobotRecorder:
     """The sinks the options ask for, the recorder, attached to `runtime` (not yet running)."""
     holder: list[RobotRecorder] = []
@@ -338,6 +338,11 @@ def open_robot_recorder(
     frame = planner.frame
     recorder = Recorder(sinks, frame, source=source)
     robot = RobotRecorder(recorder, runtime, config_text=options.config_text, source=source)
+    if scenario is not None:  # the simulated robot's world
+        recorder.metadata("altar.scenario", {"scenario": plain(scenario)})
+        src = Path(getattr(scenario, "source", ""))
+        if src.is_file():
+            recorder.attach(f"scenario/{src.name}", src.read_bytes())
     robot.file_sink = file_sink
     holder.append(robot)
     if file_sink is not None and file_sink.stopped is not None:  # could not even open the file

@@ -141,7 +141,7 @@ class SimulatedRobot:
             from altar.recorder.robot import open_robot_recorder
 
             self.recorder = open_robot_recorder(
-                self.runtime, options.record, source="simulated-robot"
+                self.runtime, options.record, source="simulated-robot", scenario=sc
             )
         self.gps_emulator = GpsEmulator(self.world, tmp / "gps")
         self.compass_emulator = CompassEmulator(self.world, tmp / "compass")
