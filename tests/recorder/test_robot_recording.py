@@ -226,3 +226,45 @@ def test_secrets_are_stripped_from_the_attached_configuration():
 def test_record_options_are_checked(tmp_path):
     with pytest.raises(ValueError, match="record-keep"):
         RecordOptions(path=Path(tmp_path / "a.mcap"), keep=0)
+
+
+def test_a_sigkilled_altar_robot_leaves_a_readable_replayable_recording(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "altar.cli",
+            "robot",
+            "--calibrated",
+            "--preload-route",
+            "--listen",
+            "127.0.0.1:0",
+            "--time-scale",
+            "5",
+            "--record",
+            str(path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert "MCC port open" in line
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    log = read_log(path)
+    assert log.truncated and log.counts["/gps/fix"] > 10
+    report = replay(log)
+    assert report.cycles > 20 and report.identical == report.cycles

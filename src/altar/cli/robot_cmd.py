@@ -190,7 +190,10 @@ def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
     max_mb, keep = args.record_max_mb, args.record_keep
     config_text = None
     if config_path is not None:
-        config_text = config_path.read_text(encoding="utf-8")
+        try:
+            config_text = config_path.read_text(encoding="utf-8")
+        except OSError:
+            config_text = None  # load_robot_config reports it, naming the file
         if path is None and not args.no_record:
             directory = config_path.parent / "logs"
             max_mb = DEFAULT_RECORD_MAX_MB if max_mb is None else max_mb
@@ -202,6 +205,8 @@ def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
             return None
     if path is not None and path.suffix != ".mcap":
         raise ValueError(f"--record {args.record}: the file name must end in .mcap")
+    if path is not None and not path.parent.is_dir():
+        raise ValueError(f"--record {args.record}: there is no directory {path.parent}")
     return RecordOptions(path, directory, max_mb, keep, live, config_text)
 
 

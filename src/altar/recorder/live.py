@@ -48,9 +48,12 @@ class LiveView:
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT) -> None:
         self.context = Context()
         self._channels: dict[str, Channel] = {}
-        self.server = foxglove.start_server(
-            name="ALTAR robot", host=host, port=port, context=self.context
-        )
+        try:
+            self.server = foxglove.start_server(
+                name="ALTAR robot", host=host, port=port, context=self.context
+            )
+        except RuntimeError as e:  # FoxgloveError: the port is taken, the host unknown
+            raise ValueError(f"--foxglove {host}:{port}: {e}") from None
         self.host = host
         self.port = int(self.server.port)
         log.info("Foxglove live view on ws://%s:%d", host, self.port)

@@ -199,6 +199,9 @@ def replay(
             "(give --reference ORIGINAL.mcap)"
         )
     outputs = run_inputs(build_chain(chosen), inputs)
+    if log.truncated and reference is None:
+        # A run cut short (SIGKILL) may end between a step's inputs and its command.
+        outputs = outputs[: len(commands)]
     return compare(outputs, commands, what_if)
 
 

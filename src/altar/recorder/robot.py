@@ -307,6 +307,11 @@ def open_robot_recorder(
 
     sinks: list[Sink] = []
     file_sink: McapSink | None = None
+    # The live view first: it can refuse (port taken) before any file is created.
+    if options.foxglove is not None:
+        from altar.recorder.live import LiveView
+
+        sinks.append(LiveView(*options.foxglove))
     if options.path is not None or options.directory is not None:
         if options.directory is not None:
             directory = options.directory
@@ -330,10 +335,6 @@ def open_robot_recorder(
             opener=options.opener or open_file,
         )
         sinks.append(file_sink)
-    if options.foxglove is not None:
-        from altar.recorder.live import LiveView
-
-        sinks.append(LiveView(*options.foxglove))
     planner = runtime.planner
     frame = planner.frame
     recorder = Recorder(sinks, frame, source=source)
