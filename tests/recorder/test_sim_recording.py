@@ -175,3 +175,21 @@ class _NoTruth:
 
     def on_truth(self, t_s, *row):
         pass
+
+
+def test_replay_with_a_robot_configuration_is_a_what_if(recorded, tmp_path, capsys):
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text(
+        '[controller]\nname = "default"\nspeed_scale = 0.5\n'
+        '[gps]\nport = "/dev/null"\n[compass]\nport = "/dev/null"\n'
+        "[vehicle]\nantenna_m = [-0.4, 0.2]\n",
+        encoding="utf-8",
+    )
+    assert main(["replay", str(recorded[0]), "--config", str(cfg)]) == 0
+    out = capsys.readouterr().out
+    assert "what-if (open loop)" in out and "first difference" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[controller]\nnmae = 1\n", encoding="utf-8")
+    assert main(["replay", str(recorded[0]), "--config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.toml" in err and "\n" not in err
