@@ -4,7 +4,9 @@ recording (same scenario, same time scale, one process), and the recording's MB 
 from __future__ import annotations
 
 import asyncio
+import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -13,12 +15,20 @@ from altar.client import MccClient
 from altar.geo import LocalFrame
 from altar.recorder.robot import RecordOptions
 from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions
+from altar.sim.compass_emulator import CompassEmulator
+from altar.sim.gps_emulator import GpsEmulator
+from altar.sim.robubox_base import BaseConfig
+from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
 from altar.sim.scenario import parse_scenario
+from altar.sim.world import World
 from bench.table import print_table
 
 SCALE = 5.0
 WALL_S = 6.0
-REPEATS = 3
+#: Interleaved pairs; the machine is shared, so the least-disturbed run (min) of each side is
+#: compared as well as the medians.
+REPEATS = 5
+HARDWARE_S = 8.0
 SCENARIO = parse_scenario(
     {
         "name": "bench-recorder",
@@ -55,6 +65,89 @@ async def _run(record: Path | None) -> tuple[float, float]:
     return cpu / robot_s, robot_s
 
 
+def _proc_cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def _hardware_run(record: bool, d: Path) -> tuple[float, float]:
+    """`altar robot --config` (the real launcher, drivers and runtime) in its own process
+    against the device emulators in this one: its CPU s per robot s (wall, time scale 1) while
+    an MCC drives it by hand, and the MB per hour it recorded."""
+    sc = parse_scenario({"origin": {"lat": 57.0147, "lon": 9.986}, "waypoints": [[0, 0], [9, 0]]})
+    world = World(sc)
+    gps, compass = GpsEmulator(world, d / "gps"), CompassEmulator(world, d / "compass")
+    base = RobuboxEmulator(
+        EmulatorConfig(port=0, base=BaseConfig()),
+        model=world,
+        clock=lambda: world.t,
+        advance_model=False,
+    )
+    await gps.start()
+    await compass.start()
+    await base.start()
+    t0 = time.monotonic()
+
+    async def tick() -> None:
+        while True:
+            world.advance(time.monotonic() - t0)
+            await asyncio.sleep(0.01)
+
+    ticker = asyncio.create_task(tick())
+    host, port = base.address
+    config = d / "robot.toml"
+    config.write_text(
+        f"[mission]\norigin = {{ lat = 57.0147, lon = 9.986 }}\n"
+        f'[gps]\nport = "{d / "gps"}"\n[compass]\nport = "{d / "compass"}"\n'
+        f'[base]\nhost = "{host}"\nport = {port}\n[server]\nlisten = "127.0.0.1:0"\n'
+    )
+    args = [sys.executable, "-m", "altar", "robot", "--config", str(config)]
+    if not record:
+        args.append("--no-record")
+    proc = await asyncio.create_subprocess_exec(
+        *args, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL
+    )
+    try:
+        assert proc.stdout is not None
+        line = b""
+        while b"MCC port open" not in line:
+            line = await asyncio.wait_for(proc.stdout.readline(), 30)
+            if not line:
+                raise RuntimeError("altar robot --config did not start")
+        c = await MccClient.connect("127.0.0.1", int(line.decode().rsplit(":", 1)[1]))
+        await asyncio.sleep(1.0)  # past start-up
+        cpu0, w0 = _proc_cpu_s(proc.pid), time.monotonic()
+        while time.monotonic() - w0 < HARDWARE_S:
+            await c.drive(0.4, 0.05)
+            await asyncio.sleep(0.2)
+        cpu, robot_s = _proc_cpu_s(proc.pid) - cpu0, time.monotonic() - w0
+        await c.close()
+        proc.terminate()
+        await asyncio.wait_for(proc.wait(), 15)
+    finally:
+        if proc.returncode is None:
+            proc.kill()
+            await proc.wait()
+        ticker.cancel()
+        await base.stop()
+        await gps.stop()
+        await compass.stop()
+    files = list((d / "logs").glob("*.mcap"))
+    mb = sum(f.stat().st_size for f in files) / 1e6
+    for f in files:
+        f.unlink()
+    return cpu / robot_s, mb / (time.monotonic() - t0) * 3600.0
+
+
+def _rows(base: list[float], rec: list[float], base_name: str, rec_name: str) -> list[list[object]]:
+    b_min, b_med = min(base), statistics.median(base)
+    r_min, r_med = min(rec), statistics.median(rec)
+    return [
+        [base_name, b_min, b_med, max(base), 1.0, 1.0],
+        [rec_name, r_min, r_med, max(rec), r_min / b_min, r_med / b_med],
+    ]
+
+
 def main() -> None:
     plain: list[float] = []
     recorded: list[float] = []
@@ -66,7 +159,6 @@ def main() -> None:
             cost, robot_s = asyncio.run(_run(path))
             recorded.append(cost)
             mb_per_h.append(path.stat().st_size / 1e6 / robot_s * 3600.0)
-    base = statistics.median(plain)
     rows = [
         ["without recording (baseline)", min(plain), base, max(plain), 1.0],
         [
@@ -83,10 +175,43 @@ def main() -> None:
         ["run", "min", "median", "max", "ratio"],
         rows,
     )
+    hw_plain: list[float] = []
+    hw_rec: list[float] = []
+    hw_mb: list[float] = []
+    with tempfile.TemporaryDirectory() as d:
+        for _ in range(REPEATS):
+            hw_plain.append(asyncio.run(_hardware_run(False, Path(d)))[0])
+            cost, mb = asyncio.run(_hardware_run(True, Path(d)))
+            hw_rec.append(cost)
+            hw_mb.append(mb)
+    hw_base = statistics.median(hw_plain)
+    print_table(
+        f"altar robot --config (its own process, emulators outside it) CPU s per robot s, "
+        f"{HARDWARE_S:g} s driven by hand each (goal: ratio ≤ 1.10)",
+        ["run", "min", "median", "max", "ratio"],
+        [
+            ["--no-record (baseline)", min(hw_plain), hw_base, max(hw_plain), 1.0],
+            [
+                "recording (the default)",
+                min(hw_rec),
+                statistics.median(hw_rec),
+                max(hw_rec),
+                statistics.median(hw_rec) / hw_base,
+            ],
+        ],
+    )
     print_table(
         "recording size (zstd chunks closed every 0.5 s)",
         ["run", "min", "median", "max"],
-        [["MB per robot hour", min(mb_per_h), statistics.median(mb_per_h), max(mb_per_h)]],
+        [
+            [
+                "simulated robot (with the true pose), MB per robot hour",
+                min(mb_per_h),
+                statistics.median(mb_per_h),
+                max(mb_per_h),
+            ],
+            ["altar robot --config, MB per hour", min(hw_mb), statistics.median(hw_mb), max(hw_mb)],
+        ],
     )
 
 
