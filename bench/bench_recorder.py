@@ -159,21 +159,11 @@ def main() -> None:
             cost, robot_s = asyncio.run(_run(path))
             recorded.append(cost)
             mb_per_h.append(path.stat().st_size / 1e6 / robot_s * 3600.0)
-    rows = [
-        ["without recording (baseline)", min(plain), base, max(plain), 1.0],
-        [
-            "with --record",
-            min(recorded),
-            statistics.median(recorded),
-            max(recorded),
-            statistics.median(recorded) / base,
-        ],
-    ]
     print_table(
-        f"altar robot CPU s per robot s (time scale {SCALE:g}, {WALL_S:g} s wall each, "
-        "goal: ratio ≤ 1.10)",
-        ["run", "min", "median", "max", "ratio"],
-        rows,
+        f"simulated altar robot (runtime, drivers and emulators in one process) CPU s per "
+        f"robot s, time scale {SCALE:g}, {WALL_S:g} s wall each (goal: ratio ≤ 1.10)",
+        ["run", "min", "median", "max", "ratio of mins", "ratio of medians"],
+        _rows(plain, recorded, "without recording (baseline)", "with --record"),
     )
     hw_plain: list[float] = []
     hw_rec: list[float] = []
@@ -184,21 +174,11 @@ def main() -> None:
             cost, mb = asyncio.run(_hardware_run(True, Path(d)))
             hw_rec.append(cost)
             hw_mb.append(mb)
-    hw_base = statistics.median(hw_plain)
     print_table(
-        f"altar robot --config (its own process, emulators outside it) CPU s per robot s, "
+        f"altar robot --config (its own process, the emulators outside it) CPU s per robot s, "
         f"{HARDWARE_S:g} s driven by hand each (goal: ratio ≤ 1.10)",
-        ["run", "min", "median", "max", "ratio"],
-        [
-            ["--no-record (baseline)", min(hw_plain), hw_base, max(hw_plain), 1.0],
-            [
-                "recording (the default)",
-                min(hw_rec),
-                statistics.median(hw_rec),
-                max(hw_rec),
-                statistics.median(hw_rec) / hw_base,
-            ],
-        ],
+        ["run", "min", "median", "max", "ratio of mins", "ratio of medians"],
+        _rows(hw_plain, hw_rec, "--no-record (baseline)", "recording (the default)"),
     )
     print_table(
         "recording size (zstd chunks closed every 0.5 s)",
