@@ -66,9 +66,9 @@ def test_a_full_disk_stops_the_recording_once_and_later_writes_are_harmless(tmp_
     for i in range(2000):
         clock.t = i * 0.01
         sink.write(ch.LOG_CH, i, b'{"message":"%d padding padding padding"}' % i)
-    sink.tick()
+        sink.tick()
     sink.close()
-    assert len(stops) == 1 and "No space left on device" in stops[0]
+    assert len(stops) == 1 and "I/O error" in stops[0]  # what foxglove-sdk says of ENOSPC
     assert sink.stopped == stops[0]
 
 
@@ -85,6 +85,7 @@ def test_rotation_starts_new_files_repeats_the_configuration_and_keeps_n(tmp_pat
     for i in range(3000):
         clock.t = i * 0.01
         sink.write(ch.LOG_CH, i, os.urandom(30).hex().encode().join([b'{"x":"', b'"}']))
+        sink.tick()  # the control cycle's
     sink.close()
     assert len(sink.paths) > 4
     left = sorted(p.name for p in tmp_path.glob("*.mcap"))

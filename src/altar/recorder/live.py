@@ -11,8 +11,9 @@ from __future__ import annotations
 import logging
 
 import foxglove
-from foxglove import Channel, Context, Schema
+from foxglove import Context
 
+from altar.recorder.mcap_sink import Channels
 from altar.recorder.schemas import ChannelSpec
 from altar.tls import is_loopback
 
@@ -43,11 +44,15 @@ def check_live_policy(host: str, insecure: bool) -> None:
 
 
 class LiveView:
-    """A recorder sink: every channel, on its own foxglove-sdk context and server."""
+    """A recorder sink: foxglove-sdk's WebSocket server on the recording's context. It sends a
+    channel's messages only to clients subscribed to it."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT) -> None:
-        self.context = Context()
-        self._channels: dict[str, Channel] = {}
+    def __init__(
+        self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, context: Context | None = None
+    ) -> None:
+        # On the recorder's context the messages arrive through its channels; alone, own ones.
+        self.context = context if context is not None else Context()
+        self.channels = Channels(self.context) if context is None else None
         try:
             self.server = foxglove.start_server(
                 name="ALTAR robot", host=host, port=port, context=self.context
@@ -59,17 +64,8 @@ class LiveView:
         log.info("Foxglove live view on ws://%s:%d", host, self.port)
 
     def write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None:
-        channel = self._channels.get(spec.topic)
-        if channel is None:
-            channel = Channel(
-                spec.topic,
-                schema=Schema(name=spec.schema_name, encoding="jsonschema", data=spec.schema_bytes),
-                message_encoding="json",
-                context=self.context,
-            )
-            self._channels[spec.topic] = channel
-        if channel.has_sinks():  # nobody watching this topic: no copy made
-            channel.log(data, log_time=log_time_ns)
+        if self.channels is not None:
+            self.channels.log(spec, log_time_ns, data)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Live clients get no file metadata."""

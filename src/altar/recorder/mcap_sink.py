@@ -1,11 +1,16 @@
 """The MCAP file(s) a recording goes to: crash-safe chunks, a clean stop on a full disk, rotation.
 
+Written with foxglove-sdk's MCAP writer (Rust: about 1.6 µs a message against about 10 µs for the
+pure-Python `mcap` writer, and the recorder runs inside the 20 Hz control loop), on the
+recording's `foxglove.Context`, so the same `Channel.log` also feeds the live view.
+
 - Chunks are closed (written, zstd-compressed, flushed to the OS) at least every
-  `flush_period_s` of wall time, so after a SIGKILL `mcap`'s streaming reader reads everything
-  up to that long before the kill (the file just lacks its summary section).
-- Any write error (ENOSPC, EIO) stops the recording once: the file is abandoned where it is,
-  `on_stop(reason)` is called, and every later write is a no-op — the robot keeps working.
-- With `max_bytes`, a file that grew past it is finished and the next one opened; the file's
+  `flush_period_s` of wall time (`tick()`, called each control cycle), so after a SIGKILL
+  `mcap`'s streaming reader reads everything up to that long before the kill (the file just
+  lacks its summary section).
+- A write error (ENOSPC, EIO) stops the recording once: the writer is dropped, `on_stop(reason)`
+  is called, and later writes go nowhere — the robot keeps working.
+- With `rotation`, a file that grew past `max_bytes` is finished and the next one opened; the
   metadata and attachments (the configuration) are repeated in each, and `keep` bounds how many
   recordings stay in the directory (oldest removed first).
 """
@@ -21,17 +26,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from mcap.writer import CompressionType, Writer
+import foxglove
+from foxglove import Channel, Context, Schema
+from foxglove.mcap import MCAPWriteOptions
 
 from altar.recorder.schemas import ChannelSpec
 
 log = logging.getLogger(__name__)
 
+#: Opens the file a writer writes to. Default: foxglove-sdk opens the path itself (fastest);
+#: tests inject file objects that fail like a full disk.
 Opener = Callable[[Path], IO[bytes]]
-
-
-def open_file(path: Path) -> IO[bytes]:
-    return open(path, "wb")
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,39 +49,59 @@ class Rotation:
     keep: int | None = None
 
 
+class Channels:
+    """The recording's channels on one foxglove-sdk context, created on first use."""
+
+    def __init__(self, context: Context) -> None:
+        self.context = context
+        self._channels: dict[str, Channel] = {}
+
+    def log(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None:
+        channel = self._channels.get(spec.topic)
+        if channel is None:
+            channel = Channel(
+                spec.topic,
+                schema=Schema(name=spec.schema_name, encoding="jsonschema", data=spec.schema_bytes),
+                message_encoding="json",
+                context=self.context,
+            )
+            self._channels[spec.topic] = channel
+        channel.log(data, log_time=log_time_ns)
+
+
 class McapSink:
+    """One MCAP file at a time on `context` (its own when none is given)."""
+
     def __init__(
         self,
         path: Path,
         *,
+        context: Context | None = None,
         rotation: Rotation | None = None,
         flush_period_s: float = 0.5,
-        chunk_size: int = 512 * 1024,
         wall: Callable[[], float] = time.monotonic,
-        opener: Opener = open_file,
+        opener: Opener | None = None,
         on_stop: Callable[[str], None] | None = None,
         profile: str = "altar",
     ) -> None:
         if not flush_period_s > 0:
             raise ValueError(f"flush_period_s {flush_period_s!r} must be > 0")
+        self.context = context if context is not None else Context()
+        self.channels = Channels(self.context) if context is None else None
         self.rotation = rotation
         self.flush_period_s = flush_period_s
-        self.chunk_size = chunk_size
         self._wall = wall
         self._opener = opener
         self.on_stop = on_stop
         self.profile = profile
         self.paths: list[Path] = []
         self.stopped: str | None = None
-        self.messages = 0
         self._metadata: list[tuple[str, dict[str, str]]] = []
         self._attachments: list[tuple[str, str, bytes]] = []
+        self._writer: Any = None  # foxglove.mcap.MCAPWriter
         self._stream: IO[bytes] | None = None
-        self._writer: Writer | None = None
-        self._channels: dict[str, int] = {}
-        self._schemas: dict[str, int] = {}
-        self._last_flush = wall()
         self._current = path
+        self._last_flush = wall()
         self._guard(lambda: self._open_file(path))
 
     # --- public API --------------------------------------------------------------------------
@@ -84,23 +109,28 @@ class McapSink:
     def path(self) -> Path:
         return self.paths[-1]
 
+    def write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None:
+        """Log one message. A sink sharing the recorder's context gets its messages from
+        `Channel.log` directly, so only a standalone sink (own context) logs here."""
+        if self.channels is not None:
+            self.channels.log(spec, log_time_ns, data)
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._metadata.append((name, data))
-        if self._writer is not None:
-            writer = self._writer
-            self._guard(lambda: writer.add_metadata(name, data))
+        writer = self._writer
+        if writer is not None:
+            self._guard(lambda: writer.write_metadata(name, data))
 
     def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
         self._attachments.append((name, media_type, data))
-        if self._writer is not None:
-            writer = self._writer
+        writer = self._writer
+        if writer is not None:
             now = time.time_ns()
-            self._guard(lambda: writer.add_attachment(now, now, name, media_type, data))
-
-    def write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None:
-        if self._writer is None:
-            return
-        self._guard(lambda: self._write(spec, log_time_ns, data))
+            self._guard(
+                lambda: writer.attach(
+                    log_time=now, create_time=now, name=name, media_type=media_type, data=data
+                )
+            )
 
     def tick(self) -> None:
         """Close the chunk if it is due (called each control cycle, even when nothing is new)."""
@@ -111,17 +141,19 @@ class McapSink:
         if self._writer is None:
             return
         self._guard(self._finish)
-        self._writer = None
 
     # --- internals ---------------------------------------------------------------------------
     def _guard(self, action: Callable[[], Any]) -> None:
         try:
             action()
-        except OSError as e:
-            self._fail(f"{self._current}: {e.strerror or e}")
+        except (OSError, RuntimeError) as e:  # RuntimeError: FoxgloveError, an I/O error inside
+            self._fail(f"{self._current}: {getattr(e, 'strerror', None) or e}")
 
     def _fail(self, reason: str) -> None:
-        self._writer = None
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            with contextlib.suppress(Exception):
+                writer.close()  # detaches it from the context; the file stays as it is
         if self._stream is not None:
             with contextlib.suppress(OSError, ValueError):
                 self._stream.close()
@@ -136,58 +168,52 @@ class McapSink:
         self._current = path
         if self.rotation is not None:
             self.rotation.directory.mkdir(parents=True, exist_ok=True)
-        self._stream = self._opener(path)
+        options = MCAPWriteOptions(profile=self.profile, chunk_size=None)
+        target: Any = path
+        if self._opener is not None:
+            self._stream = target = self._opener(path)
+        elif path.exists():
+            raise FileExistsError(f"{path} exists: a recording is never overwritten")
+        self._writer = foxglove.open_mcap(target, context=self.context, writer_options=options)
         self.paths.append(path)
-        writer = Writer(self._stream, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
-        writer.start(profile=self.profile, library="altar")
-        self._writer = writer
-        self._channels = {}
-        self._schemas = {}
         now = time.time_ns()
         for name, data in self._metadata:
-            writer.add_metadata(name, data)
+            self._writer.write_metadata(name, data)
         for name, media_type, blob in self._attachments:
-            writer.add_attachment(now, now, name, media_type, blob)
-        self._stream.flush()  # the header on disk at once: even an early crash leaves an MCAP
+            self._writer.attach(
+                log_time=now, create_time=now, name=name, media_type=media_type, data=blob
+            )
+        self._writer.flush()  # the header on disk at once: even an early crash leaves an MCAP
         self._prune()
 
-    def _write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None:
-        writer = self._writer
-        assert writer is not None
-        channel = self._channels.get(spec.topic)
-        if channel is None:
-            schema = self._schemas.get(spec.schema_name)
-            if schema is None:
-                schema = writer.register_schema(spec.schema_name, "jsonschema", spec.schema_bytes)
-                self._schemas[spec.schema_name] = schema
-            channel = writer.register_channel(spec.topic, "json", schema)
-            self._channels[spec.topic] = channel
-        writer.add_message(channel, log_time_ns, data, log_time_ns)
-        self.messages += 1
-        if self._wall() - self._last_flush >= self.flush_period_s:
-            self._flush()
-
     def _flush(self) -> None:
-        writer, stream = self._writer, self._stream
-        assert writer is not None and stream is not None
-        # Closes the chunk and flushes the stream to the OS.
-        writer.flush()  # type: ignore[no-untyped-call]
+        self._writer.flush()  # closes the chunk and flushes it to the OS
         self._last_flush = self._wall()
         rot = self.rotation
-        if rot is not None and stream.tell() >= rot.max_bytes:
+        if rot is not None and self._size() >= rot.max_bytes:
             self._finish()
             self._open_file(rot.directory / rot.namer())
 
+    def _size(self) -> int:
+        if self._stream is not None:
+            return self._stream.tell()
+        return self._current.stat().st_size
+
     def _finish(self) -> None:
-        writer, stream = self._writer, self._stream
+        writer, self._writer = self._writer, None
         if writer is not None:
-            writer.finish()  # type: ignore[no-untyped-call]
-        if stream is not None:
-            stream.flush()
+            writer.close()
+        if self._stream is not None:
+            self._stream.flush()
+            with contextlib.suppress(OSError, ValueError):
+                os.fsync(self._stream.fileno())
+            self._stream.close()
+            self._stream = None
+        elif self.paths:
             with contextlib.suppress(OSError):
-                os.fsync(stream.fileno())
-            stream.close()
-        self._stream = None
+                fd = os.open(self._current, os.O_RDONLY)
+                os.fsync(fd)
+                os.close(fd)
 
     def _prune(self) -> None:
         rot = self.rotation

@@ -14,11 +14,13 @@ from collections.abc import Sequence
 from typing import Any, Protocol
 
 import orjson
+from foxglove import Context
 
 from altar.control.chain import ChainOutput
 from altar.geo import LocalFrame
 from altar.recorder import schemas as ch
 from altar.recorder.codec import bits, dumps, plain
+from altar.recorder.mcap_sink import Channels
 from altar.recorder.schemas import ChannelSpec
 
 log = logging.getLogger(__name__)
@@ -31,7 +33,8 @@ FOXGLOVE_LEVELS = {logging.DEBUG: 1, logging.INFO: 2, logging.WARNING: 3, loggin
 
 
 class Sink(Protocol):
-    def write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None: ...
+    """A place the recording goes (the MCAP file, the live view), attached to the recorder's
+    foxglove-sdk context: messages reach it through the context's channels."""
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None: ...
 
@@ -61,8 +64,20 @@ class Recorder:
         epoch_s: float = 0.0,
         source: str = "robot",
         gps_from_chain: bool = False,
+        context: Context | None = None,
     ) -> None:
         self.sinks = list(sinks)
+        if context is None:  # the context of a sink that made its own, else a new one
+            context = next((c for c in (getattr(s, "context", None) for s in sinks) if c), None)
+        self.context = context if context is not None else Context()
+        own = [
+            getattr(s, "channels", None)
+            for s in sinks
+            if getattr(s, "context", None) is self.context
+        ]
+        self.channels: Channels = next((c for c in own if c is not None), None) or Channels(
+            self.context
+        )
         self.frame = frame
         self.epoch_s = epoch_s
         self.source = source
@@ -85,10 +100,7 @@ class Recorder:
         """One message. orjson encodes dataclasses natively and fast (the control loop's budget
         is tight); it writes non-finite floats as null, so exact values that replay needs
         (chain inputs) go through `codec.plain` first."""
-        data = orjson.dumps(message)
-        t_ns = self.ns(t_s)
-        for sink in self.sinks:
-            sink.write(spec, t_ns, data)
+        self.channels.log(spec, self.ns(t_s), orjson.dumps(message))
         self.counts[spec.topic] = self.counts.get(spec.topic, 0) + 1
 
     def metadata(self, name: str, data: dict[str, Any]) -> None:
@@ -190,6 +202,7 @@ class Recorder:
             self.event(t, "alert", f"system error 0x{int(code):02x} {code.name}", code=int(code))
         if out.route_finished:
             self.event(t, "route", "route finished")
+        self.tick()  # each control cycle: the file closes its chunk when one is due
 
     # --- channels -----------------------------------------------------------------------------
     def event(self, t_s: float, kind: str, text: str, **fields: Any) -> None:

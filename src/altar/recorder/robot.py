@@ -18,12 +18,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from foxglove import Context
+
 from altar.control.chain import ChainOutput
 from altar.protocol.codes import SystemErrorCode
 from altar.recorder import schemas as ch
 from altar.recorder.chain_tap import RecordingChain, chain_description
 from altar.recorder.codec import plain
-from altar.recorder.mcap_sink import McapSink, Opener, Rotation, open_file
+from altar.recorder.mcap_sink import McapSink, Opener, Rotation
 from altar.recorder.recorder import Recorder, Sink
 from altar.runtime.runtime import Runtime
 from altar.runtime.topics import ControlMode, GpsPosition, Roc4Battery, Roc4IoCard, SystemError
@@ -203,7 +205,6 @@ class RobotRecorder:
         self.recorder.chain_output(out)
         if not self._server_tapped:
             self.tap_server()
-        self.recorder.tick()
 
     def tap_server(self) -> None:
         """Record the MCC server's requests (call right after it starts; the control cycle
@@ -307,11 +308,12 @@ def open_robot_recorder(
 
     sinks: list[Sink] = []
     file_sink: McapSink | None = None
+    context = Context()  # one Channel.log feeds the file and the live view
     # The live view first: it can refuse (port taken) before any file is created.
     if options.foxglove is not None:
         from altar.recorder.live import LiveView
 
-        sinks.append(LiveView(*options.foxglove))
+        sinks.append(LiveView(*options.foxglove, context=context))
     if options.path is not None or options.directory is not None:
         if options.directory is not None:
             directory = options.directory
@@ -329,15 +331,16 @@ def open_robot_recorder(
             )
         file_sink = McapSink(
             path,
+            context=context,
             rotation=rotation,
             on_stop=stopped,
             profile=f"altar-{source}",
-            opener=options.opener or open_file,
+            opener=options.opener,
         )
         sinks.append(file_sink)
     planner = runtime.planner
     frame = planner.frame
-    recorder = Recorder(sinks, frame, source=source)
+    recorder = Recorder(sinks, frame, source=source, context=context)
     robot = RobotRecorder(recorder, runtime, config_text=options.config_text, source=source)
     if scenario is not None:  # the simulated robot's world
         recorder.metadata("altar.scenario", {"scenario": plain(scenario)})
