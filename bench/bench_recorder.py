@@ -12,8 +12,20 @@ import time
 from pathlib import Path
 
 from altar.client import MccClient
+from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
+from altar.estimation.fusion import FusionEstimator
+from altar.estimation.measurements import (
+    HeadingMeasurement,
+    OdometryMeasurement,
+    PositionMeasurement,
+)
 from altar.geo import LocalFrame
-from altar.recorder.robot import RecordOptions
+from altar.guidance.registry import make_controller
+from altar.planning.route import Route
+from altar.recorder.chain_tap import RecordingChain
+from altar.recorder.mcap_sink import McapSink
+from altar.recorder.recorder import Recorder
+from altar.recorder.robot import LineSplitter, RecordOptions
 from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions
 from altar.sim.compass_emulator import CompassEmulator
 from altar.sim.gps_emulator import GpsEmulator
@@ -139,6 +151,47 @@ async def _hardware_run(record: bool, d: Path) -> tuple[float, float]:
     return cpu / robot_s, mb / (time.monotonic() - t0) * 3600.0
 
 
+_GPS_LINE = (
+    b"$PASHR,POS,0,12,120000.00,5700.0000,N,01000.0000,E,00050.00,,090.0,001.00,+000.00,"
+    b"1.0,0.9,0.5,0.6,FW01*1F\r\n"
+)
+_COMPASS_LINE = b"$OHPR,090.0,0.5,0.2,22.1,0.1,0.2,0.3,0.4*3A\r\n"
+
+
+def _cycle_us(record: bool, d: Path, n: int = 2000) -> float:
+    """CPU µs per control cycle of the onboard chain fed one hardware-like cycle (a fix, a
+    compass reading, odometry, and with the recorder also the UTC reading, two NMEA lines and
+    five PURE telegrams): the recorder's own cost, without the machine's noise."""
+    route = Route()
+    route.add(0.0, 0.0)
+    route.add(1000.0, 0.0)
+    chain = OnboardChain(make_controller("default"), FusionEstimator(), route, ChainParams())
+    rec = None
+    if record:
+        rec = Recorder([McapSink(d / f"cycle{time.time_ns()}.mcap")], LocalFrame.at(57.0, 10.0))
+        chain = RecordingChain.adopt(chain, rec)
+        gps, compass = LineSplitter(rec, "gps"), LineSplitter(rec, "compass")
+    chain.set_mode(MODE_AUTO)
+    t0 = time.process_time()
+    for i in range(n):
+        t = i * 0.05
+        chain.on_position(PositionMeasurement(t, t, 0.01, 1.0, 0.0, 3, 12), t)
+        chain.on_heading(HeadingMeasurement(t, 0.0), t)
+        chain.on_odometry(OdometryMeasurement(t, 1.0, 1.0), t)
+        if rec is not None:
+            rec.chain_input("utc", t, {"utc_day_s": 43200.0 + t})
+            gps(t, "rx", _GPS_LINE)
+            compass(t, "rx", _COMPASS_LINE)
+            for k in range(5):
+                rec.raw("base", t, "rx" if k else "tx", bytes(range(20)))
+            rec.gps_fix(t, 57.0, 10.0, 3)
+        chain.step(t)
+    cost = (time.process_time() - t0) / n * 1e6
+    if rec is not None:
+        rec.close()
+    return cost
+
+
 def _rows(base: list[float], rec: list[float], base_name: str, rec_name: str) -> list[list[object]]:
     b_min, b_med = min(base), statistics.median(base)
     r_min, r_med = min(rec), statistics.median(rec)
@@ -179,6 +232,25 @@ def main() -> None:
         f"{HARDWARE_S:g} s driven by hand each (goal: ratio ≤ 1.10)",
         ["run", "min", "median", "max", "ratio of mins", "ratio of medians"],
         _rows(hw_plain, hw_rec, "--no-record (baseline)", "recording (the default)"),
+    )
+    with tempfile.TemporaryDirectory() as d:
+        alone = [_cycle_us(False, Path(d)) for _ in range(REPEATS)]
+        recorded_us = [_cycle_us(True, Path(d)) for _ in range(REPEATS)]
+    own = min(recorded_us) - min(alone)
+    share = own * 20 / 1e6 / statistics.median(hw_plain)  # 20 control cycles per robot second
+    print_table(
+        "the recorder's own CPU per control cycle (chain fed a hardware-like cycle, in process)",
+        ["run", "min µs", "median µs", "max µs"],
+        [
+            ["chain alone", min(alone), statistics.median(alone), max(alone)],
+            ["chain recorded", min(recorded_us), statistics.median(recorded_us), max(recorded_us)],
+            [
+                f"recorder: {own:.0f} µs per cycle = {share:.1%} of altar robot --config's CPU",
+                "",
+                "",
+                "",
+            ],
+        ],
     )
     print_table(
         "recording size (zstd chunks closed every 0.5 s)",

@@ -66,7 +66,9 @@ class Channels:
                 context=self.context,
             )
             self._channels[spec.topic] = channel
-        channel.log(data, log_time=log_time_ns)
+        # `Channel.log` re-checks the encoding and the type on every call; the bytes are ready,
+        # so they go straight to the compiled channel (the recorder's budget is per cycle).
+        channel.base.log(data, log_time_ns, None)
 
 
 class McapSink:

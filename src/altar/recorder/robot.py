@@ -71,7 +71,7 @@ class RecorderLogHandler(logging.Handler):
             self.handleError(record)
 
 
-class _LineSplitter:
+class LineSplitter:
     """Raw chunks → NMEA lines, each stamped with the arrival of the chunk that ended it."""
 
     def __init__(self, recorder: Recorder, device: str) -> None:
@@ -159,10 +159,10 @@ class RobotRecorder:
 
     # --- taps ---------------------------------------------------------------------------------
     def tap_gps(self, driver: Any) -> None:
-        driver.raw_tap = _LineSplitter(self.recorder, "gps")
+        driver.raw_tap = LineSplitter(self.recorder, "gps")
 
     def tap_compass(self, driver: Any) -> None:
-        driver.raw_tap = _LineSplitter(self.recorder, "compass")
+        driver.raw_tap = LineSplitter(self.recorder, "compass")
 
     def tap_base(self, driver: Any) -> None:
         rec = self.recorder
