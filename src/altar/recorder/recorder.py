@@ -29,6 +29,8 @@ log = logging.getLogger(__name__)
 FIX_SIGMA_M = {3: 0.02, 2: 0.2, 1: 0.5, 0: 2.0}
 #: The columns of a /truth/pose row: simulation.md's trajectory CSV.
 TRUTH_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "v_left", "v_right", "segment", "mode")
+#: `/pose/fix` every this many control cycles (5 Hz at 20 Hz).
+POSE_FIX_EVERY = 4
 FOXGLOVE_LEVELS = {logging.DEBUG: 1, logging.INFO: 2, logging.WARNING: 3, logging.ERROR: 4}
 
 
@@ -90,6 +92,7 @@ class Recorder:
         self._raw: list[list[Any]] = []
         self._truth: list[tuple[float, ...]] = []
         self._mode: int | None = None
+        self._cycles = 0
         self._safety_stop: int | None = None
 
     # --- plumbing -----------------------------------------------------------------------------
@@ -190,9 +193,11 @@ class Recorder:
         self.emit(ch.ESTIMATE, t, {"kind": type(est).__name__, "estimate": est})
         if est.has_position:
             self.transform(t, "base_link", est.x_m, est.y_m, est.heading_rad)
-            if self.frame is not None:
+            # The Map panel needs no 20 Hz; the full-rate pose is on /tf and /estimator/state.
+            if self.frame is not None and self._cycles % POSE_FIX_EVERY == 0:
                 lat, lon = self.frame.to_latlon(est.x_m, est.y_m)
                 self.location(ch.POSE_FIX, t, "base_link", lat, lon, None)
+        self._cycles += 1
         if out.mode != self._mode:
             self.event(t, "mode", f"mode {out.mode}", mode=out.mode)
             self._mode = out.mode
