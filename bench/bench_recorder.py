@@ -112,6 +112,7 @@ async def _hardware_run(record: bool, d: Path) -> tuple[float, float]:
         f"[mission]\norigin = {{ lat = 57.0147, lon = 9.986 }}\n"
         f'[gps]\nport = "{d / "gps"}"\n[compass]\nport = "{d / "compass"}"\n'
         f'[base]\nhost = "{host}"\nport = {port}\n[server]\nlisten = "127.0.0.1:0"\n'
+        "[vehicle]\nantenna_m = [0.0, 0.0]\n"
     )
     args = [sys.executable, "-m", "altar", "robot", "--config", str(config)]
     if not record:

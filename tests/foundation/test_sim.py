@@ -9,10 +9,13 @@ from pathlib import Path
 import pytest
 
 from altar.cli import main
-from altar.sim.metrics import score
+from altar.estimation.estimator import Estimator
+from altar.estimation.passthrough import PassthroughEstimator
+from altar.sim.metrics import score_scenario
 from altar.sim.run import simulate
 from altar.sim.scenario import load_scenario
 from altar.sim.trajectory import COLUMNS, Trajectory
+from altar.vehicle.params import VehicleParams
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -20,7 +23,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 def _metrics(name, controller="helmsman", **kw):
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     r = simulate(sc, controller, **kw)
-    return r, score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
+    return r, score_scenario(r.trajectory, sc, safety_stop=r.stop_reason is not None).metrics
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +85,12 @@ def test_json_log_and_recompute(tmp_path, capsys):
         "reverse_s",
         "route_time_s",
         "reached",
+        "acquire_m",
+        "settled_max_xte_m",
+        "settled_rms_xte_m",
+        "safety_stop",
+        "duration_limited",
+        "origin",
         "segments",
     }
     assert set(metrics["segments"][0]) == {
@@ -90,6 +99,9 @@ def test_json_log_and_recompute(tmp_path, capsys):
         "max_xte_m",
         "rms_xte_m",
         "max_overshoot_m",
+        "acquire_m",
+        "settled_max_xte_m",
+        "settled_rms_xte_m",
     }
     assert 0.3 <= metrics["max_overshoot_m"] <= 0.8 and metrics["wheel_reversals"] == 0
     with open(log, newline="") as f:
@@ -100,7 +112,7 @@ def test_json_log_and_recompute(tmp_path, capsys):
     assert t[1] - t[0] == pytest.approx(0.01)  # one row per 100 Hz step
     # The log alone recomputes to the same metrics, in-process and through the CLI.
     sc = load_scenario(SCENARIOS / "seed-route-full.toml")
-    assert score(Trajectory.read_csv(log), sc.waypoints, sc.duration_limit_s).metrics == metrics
+    assert score_scenario(Trajectory.read_csv(log), sc).metrics == metrics
     assert main([*args, "--json", "--score-log", str(log)]) == 0
     assert json.loads(capsys.readouterr().out) == metrics
 
@@ -149,13 +161,15 @@ def test_gps_outage_longer_than_the_bridge_stops_the_run(tmp_path):
     sc = load_scenario(p)
     r = simulate(sc)
     assert r.stop_reason is not None and r.stop_reason.value == 0x03
-    m = score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
-    assert not m["reached"]
+    m = score_scenario(r.trajectory, sc, safety_stop=True).metrics
+    assert not m["reached"] and m["safety_stop"]
+    assert score_scenario(r.trajectory, sc).metrics == m  # the log shows the stop too
 
 
 def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_path):
-    # The robot is configured for 1.3; wheels that really are 1.0 move it 1/1.3 as fast.
-    base = 'waypoints = [[0, 0], [30, 0]]\ncontroller = "helmsman"\n'
+    # The robot is configured for 1.3 ([robot]); wheels that really are 1.0 move it 1/1.3 as
+    # fast. The truth changes the motion, never the chain's configuration.
+    base = 'waypoints = [[0, 0], [30, 0]]\ncontroller = "helmsman"\n[robot]\nwheel_factor = 1.3\n'
     p1, p2 = tmp_path / "a.toml", tmp_path / "b.toml"
     p1.write_text(base)
     p2.write_text(base + "[vehicle]\nwheel_factor = 1.0\n")
@@ -163,8 +177,31 @@ def test_a_true_wheel_factor_unlike_the_configured_one_changes_the_motion(tmp_pa
     mb = _metrics_of(p2)
     assert mb["route_time_s"] > ma["route_time_s"] * 1.15
     assert mb["reached"] and mb["stop_error_m"] < 0.055
+    seen: list[float] = []
+
+    def spy(params: VehicleParams) -> Estimator:
+        seen.append(params.wheel_factor)
+        return PassthroughEstimator(params.half_track_m)
+
+    for p in (p1, p2):
+        simulate(load_scenario(p), estimator_factory=spy, record_aims=False)
+    assert seen == [1.3, 1.3]
+
+
+def test_a_true_antenna_unlike_the_configured_one_changes_the_motion_not_the_chain(tmp_path):
+    base = "waypoints = [[0, 0], [30, 0]]\n[robot]\ngps_antenna_m = [-0.5, 0.0]\n"
+    p1, p2 = tmp_path / "a.toml", tmp_path / "b.toml"
+    p1.write_text(base + "[sensors]\ngps_antenna_m = [-0.5, 0.0]\n")
+    p2.write_text(base + "[sensors]\ngps_antenna_m = [-0.5, 0.1]\n")
+    s1, s2 = load_scenario(p1), load_scenario(p2)
+    assert s1.configured_antenna_m == s2.configured_antenna_m == (-0.5, 0.0)
+    t1 = simulate(s1, "default", record_aims=False).trajectory
+    t2 = simulate(s2, "default", record_aims=False).trajectory
+    # Told the antenna is on the axis while it is 10 cm left, the robot steers the wrong point.
+    assert abs(t1.y[len(t1) // 2] - t2.y[len(t2) // 2]) > 0.03
 
 
 def _metrics_of(path):
     sc = load_scenario(path)
-    return score(simulate(sc).trajectory, sc.waypoints, sc.duration_limit_s).metrics
+    r = simulate(sc)
+    return score_scenario(r.trajectory, sc, safety_stop=r.stop_reason is not None).metrics

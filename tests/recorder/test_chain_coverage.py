@@ -8,7 +8,7 @@ from altar.control.chain import OnboardChain
 from altar.recorder.chain_tap import RecordingChain
 
 #: Public members of OnboardChain that are not inputs (properties, queries).
-NOT_INPUTS = {"effective_speed_scale"}
+NOT_INPUTS = {"effective_speed_scale", "health"}
 
 
 def test_every_public_chain_method_is_tapped():

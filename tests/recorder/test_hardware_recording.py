@@ -53,6 +53,7 @@ def test_hardware_runs_are_recorded_by_default_with_the_configuration(tmp_path):
             f'[compass]\nport = "{tmp_path / "compass"}"\n'
             f'[base]\nhost = "{host}"\nport = {port}\n'
             f'[server]\nlisten = "127.0.0.1:0"\n'
+            "[vehicle]\nantenna_m = [0.0, 0.0]\n"
         )
         proc = await asyncio.create_subprocess_exec(
             sys.executable,

@@ -154,7 +154,7 @@ def test_calibration_mode_manual_driving_and_the_dead_man_replay_identically(tmp
     asyncio.run(main())
     log = read_log(path)
     kinds = {r["kind"] for r in chain_inputs(log)}
-    assert {"set_mode", "set_manual", "reset_estimator", "utc"} <= kinds
+    assert {"set_mode", "set_manual", "reset_estimator"} <= kinds
     zeros = [r for r in chain_inputs(log) if r["kind"] == "set_manual" and r["v_mps"] == 0.0]
     assert zeros  # the dead-man's zeroing is an input like any other
     report = replay(log)

@@ -7,7 +7,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from altar.sim.scenario import Scenario, ScenarioError, load_scenario
+from altar.sim.scenario import (
+    DISTRIBUTION_PREFIX,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_files,
+)
 
 #: The public scenarios, from the repository's scenarios/ directory when run from the tree.
 DEFAULT_DIR = Path("scenarios")
@@ -36,15 +42,19 @@ def register(sub: Any) -> None:
         action="append",
         help="scenario TOML (repeatable; default: every scenarios/*.toml, else the built-in ones)",
     )
-    c.add_argument("--plot", metavar="DIR", help="write one PNG per scenario there")
+    c.add_argument(
+        "--plot",
+        metavar="DIR",
+        help="write one PNG per scenario there (a row per law: its path and cross-track error)",
+    )
     c.set_defaults(func=run_controllers)
 
 
 def _scenarios(files: list[str] | None) -> list[Scenario]:
     if files:
         return [load_scenario(f) for f in files]
-    if DEFAULT_DIR.is_dir() and any(DEFAULT_DIR.glob("*.toml")):
-        return [load_scenario(f) for f in sorted(DEFAULT_DIR.glob("*.toml"))]
+    if DEFAULT_DIR.is_dir() and scenario_files(DEFAULT_DIR):
+        return [load_scenario(f) for f in scenario_files(DEFAULT_DIR)]
     from importlib import resources
 
     from altar.sim.scenario import builtin_scenario
@@ -52,12 +62,17 @@ def _scenarios(files: list[str] | None) -> list[Scenario]:
     names = sorted(
         p.name.removesuffix(".toml")
         for p in resources.files("altar.sim").joinpath("scenarios").iterdir()
-        if p.name.endswith(".toml")
+        if p.name.endswith(".toml") and not p.name.startswith(DISTRIBUTION_PREFIX)
     )
     return [builtin_scenario(n) for n in names]
 
 
 def run_controllers(args: argparse.Namespace) -> int:
+    from altar.cli.sim_cmd import plot_dir_problem
+
+    if args.plot and (problem := plot_dir_problem("--plot", args.plot)):
+        print(f"altar bench: {problem}", file=sys.stderr)
+        return 2
     try:
         scenarios = _scenarios(args.scenario)
     except ScenarioError as e:
@@ -68,6 +83,11 @@ def run_controllers(args: argparse.Namespace) -> int:
     rows = compare(scenarios)
     print(format_table(rows))
     if args.plot:
-        for path in write_plots(rows, args.plot):
+        try:
+            paths = write_plots(rows, args.plot)
+        except OSError as e:
+            print(f"altar bench: --plot {args.plot}: {e.strerror or e}", file=sys.stderr)
+            return 2
+        for path in paths:
             print(f"wrote {path}")
     return 0

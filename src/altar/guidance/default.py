@@ -19,13 +19,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.estimation.fusion import FusionEstimate
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
 from altar.guidance.base import STOP, Command, Diagnostics, RouteView
 from altar.guidance.path import CornerPiece, LinePiece, PathPoint, Piece, lateral_error
 from altar.planning.corner import Corner, CornerLimits, plan_corner, turn_speed
+from altar.planning.join import JoinParams, plan_join
 from altar.planning.route import Segment
+from altar.vehicle.params import ROBUROC4, VehicleParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,6 +34,17 @@ class PrecisionParams:
     """Tunables of the default law (true units)."""
 
     limits: CornerLimits = field(default_factory=CornerLimits)
+    #: Joining a line from off it (planning/join.py).
+    join: JoinParams = field(default_factory=JoinParams)
+    #: Off the path by more than these, a new joining path is planned from where it stands
+    #: (m, rad), at most once per replan_interval_s: the tracker works only near its path.
+    replan_offset_m: float = 0.25
+    replan_heading_rad: float = 0.6
+    replan_interval_s: float = 0.5
+    #: After a join, its speed is held this far along the line (m).
+    join_settle_m: float = 1.0
+    #: A join should end this far before the segment hands over (m).
+    join_margin_m: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
     lookahead_min_m: float = 0.7
     lookahead_time_s: float = 0.4
@@ -50,6 +62,8 @@ class PrecisionParams:
     #: Final approach: v = stop_gain · distance near the end (1/s), stop within tolerance (m).
     stop_gain_per_s: float = 3.0
     stop_tolerance_m: float = 0.003
+    #: The least speed of the final approach (m/s, × the speed scale).
+    approach_floor_mps: float = 0.05
     #: The speed target is read this far ahead in time (one control cycle) (s).
     speed_lead_s: float = 0.05
     #: Heading errors beyond these start / fully slow the vehicle to turn tightly (rad).
@@ -57,10 +71,18 @@ class PrecisionParams:
     full_slow_heading_error_rad: float = 0.9
     #: The yaw-rate scale assumed in planning is the learnt one minus this many sigmas.
     slip_plan_sigmas: float = 2.0
-    max_yaw_rate_radps: float = 3.51
+    max_yaw_rate_radps: float = ROBUROC4.measured_max_yaw_rate_radps
     #: Let the speed rise on a corner's exit clothoid as its curvature falls. Off: the base
     #: cannot both speed up and unwind the yaw rate that fast; the lag excites an oscillation.
     accelerate_on_exit: bool = False
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams) -> PrecisionParams:
+        """The law's defaults with the configured vehicle's limits."""
+        return cls(
+            limits=CornerLimits.for_vehicle(vehicle),
+            max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
+        )
 
     def __post_init__(self) -> None:
         for name in (
@@ -77,11 +99,9 @@ class PrecisionParams:
 
 def _yaw_scales(est: Estimate, p: PrecisionParams) -> tuple[float, float]:
     """(scale to divide commands by, conservative scale to plan with)."""
-    if isinstance(est, FusionEstimate):
-        s = min(1.2, max(0.5, est.yaw_rate_scale))
-        plan = s - p.slip_plan_sigmas * est.yaw_rate_scale_sigma
-        return s, min(1.0, max(0.6, plan))
-    return 1.0, 1.0
+    s = min(1.2, max(0.5, est.yaw_rate_scale))
+    plan = s - p.slip_plan_sigmas * est.yaw_rate_scale_sigma
+    return s, min(1.0, max(0.6, plan))
 
 
 def stop_speed(distance_m: float, p: PrecisionParams) -> float:
@@ -112,6 +132,8 @@ class PrecisionGuidance:
         self._integral = 0.0
         self._t_prev: float | None = None
         self._next_turn_cache: dict[tuple[int, int, int], float] = {}
+        self._join: Corner | None = None
+        self._replanned_t = -math.inf
 
     # --- planning -----------------------------------------------------------------------------
     def _plan_out(
@@ -133,9 +155,13 @@ class PrecisionGuidance:
 
     def _rebuild(self, seg: Segment) -> None:
         start = seg.start if self._corner_in is None else self._corner_in_end()
+        if self._join is not None:
+            start = self._join.corner
         end = seg.end if self._corner_out is None else self._corner_out.start
         pieces: list[Piece] = []
-        if self._corner_in is not None:
+        if self._join is not None:
+            pieces.append(CornerPiece(self._join))
+        elif self._corner_in is not None:
             pieces.append(CornerPiece(self._corner_in))
         pieces.append(LinePiece(start, end))
         if self._corner_out is not None:
@@ -152,7 +178,52 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         return isinstance(piece, CornerPiece) and piece.corner is self._corner_out
 
-    def _sync(self, t: float, route: RouteView, plan_scale: float) -> None:
+    def _plan_join(self, t: float, est: Estimate, seg: Segment, route: RouteView) -> None:
+        """Plan a path from the pose onto the segment's line (None when already on it).
+
+        With the learnt yaw-rate scale, not the conservative one corners are planned with: a
+        join starts where the skid is least known, and a vehicle that turns wider than planned
+        is re-planned from where it stands."""
+        self._replanned_t = t
+        along = (est.x_m - seg.start[0]) * math.cos(seg.direction_rad) + (
+            est.y_m - seg.start[1]
+        ) * math.sin(seg.direction_rad)
+        if self._corner_out is not None:
+            co = self._corner_out.start
+            limit = (co[0] - seg.start[0]) * math.cos(seg.direction_rad) + (
+                co[1] - seg.start[1]
+            ) * math.sin(seg.direction_rad)
+        else:
+            limit = seg.length_m
+        if not seg.is_last:
+            # Join before the next segment takes over (5.4's distance), with room to settle.
+            limit = min(limit, seg.length_m - seg.change_distance_m) - self.params.join_margin_m
+        self._join = plan_join(
+            est.x_m,
+            est.y_m,
+            est.heading_rad,
+            max(0.0, est.v_mps),
+            seg.start,
+            seg.direction_rad,
+            limit - along,
+            _yaw_scales(est, self.params)[0],
+            route.speed_scale,
+            self.params.limits,
+            self.params.join,
+        )
+        if self._join is not None and self._corner_out is not None:
+            co = self._corner_out.start
+            jx, jy = self._join.corner
+            end_along = (jx - seg.start[0]) * math.cos(seg.direction_rad) + (
+                jy - seg.start[1]
+            ) * math.sin(seg.direction_rad)
+            if end_along > limit:
+                # Joined past the planned corner's start: hand over by 5.4's distance instead.
+                self._corner_out = None
+        self._rebuild(seg)
+        self._piece, self._s = 0, 0.0
+
+    def _sync(self, t: float, est: Estimate, route: RouteView, plan_scale: float) -> None:
         seg = route.segment
         assert seg is not None
         nxt = route.next_segment
@@ -178,11 +249,15 @@ class PrecisionGuidance:
         on_out = carried and self._on_out()
         s = self._s
         self._corner_in = self._corner_out if carried else None
+        self._join = None
         self._key = key
         self._seg_index = seg.index
         self._integral = 0.0
         self._set_out(t, seg, nxt, plan_scale, route.speed_scale)
         self._piece, self._s = 0, (s if on_out else 0.0)
+        if not carried:
+            # A first segment, a resume or a route changed under the vehicle: join from the pose.
+            self._plan_join(t, est, seg, route)
 
     def _set_out(
         self, t: float, seg: Segment, nxt: Segment | None, plan_scale: float, speed_scale: float
@@ -260,6 +335,10 @@ class PrecisionGuidance:
         piece = self._pieces[self._piece]
         if isinstance(piece, CornerPiece):
             v = min(v, self._corner_speed_at(piece, self._s + lead, plan_scale))
+        elif self._join is not None and self._piece == 1 and self._s < p.join_settle_m:
+            # Hold the join's speed a little onto the line: leaving the turn's small errors
+            # behind at the join speed, not while speeding up to the top speed.
+            v = min(v, self._join.speed_mps)
         for j in range(self._piece + 1, len(self._pieces)):
             pj = self._pieces[j]
             if isinstance(pj, CornerPiece):
@@ -294,12 +373,19 @@ class PrecisionGuidance:
             return STOP
         p = self.params
         scale, plan_scale = _yaw_scales(estimate, p)
-        self._sync(t_s, route, plan_scale)
+        self._sync(t_s, estimate, route, plan_scale)
         dt = 0.0 if self._t_prev is None else max(0.0, min(0.2, t_s - self._t_prev))
         self._t_prev = t_s
         x, y, th = estimate.x_m, estimate.y_m, estimate.heading_rad
         v_now = max(0.0, estimate.v_mps)
         pt, e = self._locate(x, y)
+        if (
+            abs(e) > p.replan_offset_m
+            or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
+        ) and t_s - self._replanned_t >= p.replan_interval_s:
+            # Far off the path (pushed, or a route changed): a new join from here.
+            self._plan_join(t_s, estimate, seg, route)
+            pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]
 
         remaining = seg.along_track_remaining_m(x, y)
@@ -337,6 +423,10 @@ class PrecisionGuidance:
         omega_true = max(-w_cap, min(w_cap, omega_true))
 
         v = self._speed_target(estimate, seg, route, plan_scale)
+        if seg.is_last:
+            # Creep on at least this fast to the end: a slope's drift (which the wheels do not
+            # see) must not hold the vehicle short of it for ever.
+            v = max(v, p.approach_floor_mps * route.speed_scale)
         # A large heading error (a start facing away): slow down to turn tightly.
         big = abs(err)
         if big > p.slow_heading_error_rad:

@@ -119,17 +119,24 @@ def _tap_reset(chain: RecordingChain, listener: ChainListener) -> None:
 
 
 def chain_description(
-    chain: OnboardChain, controller: str, vehicle: VehicleParams
+    chain: OnboardChain,
+    controller: str,
+    vehicle: VehicleParams,
+    antenna_m: tuple[float, float] = (0.0, 0.0),
 ) -> dict[str, Any]:
     """What a fresh, identical chain is built from (the recording's `altar.chain` metadata):
-    the controller's registry name, the estimator's name and parameters, every parameter."""
+    the controller's registry name and the parameters it was built with, the estimator's name
+    and parameters, the configured vehicle and antenna, every chain and route parameter."""
     est = chain.estimator
     est_params = getattr(est, "params", None)
+    ctrl_params = getattr(chain.controller, "params", None)
     return {
         "controller": controller,
         "controller_class": type(chain.controller).__name__,
+        "controller_params": plain(ctrl_params) if dataclasses.is_dataclass(ctrl_params) else None,
         "estimator": est.name,
         "estimator_params": plain(est_params) if dataclasses.is_dataclass(est_params) else None,
+        "antenna_m": list(antenna_m),
         "chain_params": plain(chain.params),
         "route_params": plain(chain.route.params),
         "vehicle": plain(vehicle),

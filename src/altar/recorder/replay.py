@@ -13,6 +13,7 @@ still those the recorded law's motion produced, so the new law's commands never 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
@@ -29,6 +30,7 @@ from altar.estimation.measurements import (
     PositionMeasurement,
 )
 from altar.estimation.passthrough import PassthroughEstimator
+from altar.guidance.base import Controller
 from altar.guidance.registry import make_controller
 from altar.planning.route import Route, RouteParams
 from altar.recorder import schemas as ch
@@ -47,6 +49,10 @@ class ChainSetup:
     chain_params: ChainParams
     route_params: RouteParams
     vehicle: VehicleParams
+    #: The parameters the controller was built with (None: from the vehicle, as the registry
+    #: builds them).
+    controller_params: dict[str, Any] | None = None
+    antenna_m: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,7 +86,21 @@ def recorded_setup(log: RunLog) -> ChainSetup:
         chain_params=build(ChainParams, desc["chain_params"]),
         route_params=build(RouteParams, desc["route_params"]),
         vehicle=build(VehicleParams, desc["vehicle"]),
+        controller_params=desc.get("controller_params"),
+        antenna_m=tuple(to_float(a) for a in desc.get("antenna_m", (0.0, 0.0))),  # type: ignore[arg-type]
     )
+
+
+def make_controller_for(setup: ChainSetup) -> Controller:
+    """The recorded law with the parameters it ran with (each law takes one params object)."""
+    ctrl = make_controller(setup.controller, setup.vehicle)
+    params = getattr(ctrl, "params", None)
+    if setup.controller_params is None or not dataclasses.is_dataclass(params):
+        return ctrl
+    try:
+        return type(ctrl)(build(type(params), setup.controller_params))  # type: ignore[call-arg]
+    except (TypeError, ValueError, KeyError):
+        return ctrl
 
 
 def make_estimator(setup: ChainSetup) -> Estimator:
@@ -92,13 +112,13 @@ def make_estimator(setup: ChainSetup) -> Estimator:
         )
         return FusionEstimator(params)
     if setup.estimator == "passthrough":
-        return PassthroughEstimator(setup.vehicle.half_track_m)
+        return PassthroughEstimator(setup.vehicle.half_track_m, setup.antenna_m)
     raise LogError(f"recorded estimator {setup.estimator!r} is not one replay can build")
 
 
 def build_chain(setup: ChainSetup) -> OnboardChain:
     return OnboardChain(
-        make_controller(setup.controller),
+        make_controller_for(setup),
         make_estimator(setup),
         Route(setup.route_params),
         setup.chain_params,
@@ -143,7 +163,7 @@ def run_inputs(chain: OnboardChain, inputs: Iterable[dict[str, Any]]) -> list[Ch
             for x, y in r["waypoints"]:
                 route.add(to_float(x), to_float(y))
             route.select(int(r["cursor"]))
-        # Anything else (the UTC-of-day value the GPS node used) is context, not a chain call.
+        # Any other kind is context written by a newer recorder, not a call this chain knows.
     return outputs
 
 
@@ -187,7 +207,7 @@ def replay(
     chosen = setup if setup is not None else recorded
     if controller is not None:
         make_controller(controller)  # ValueError on an unknown name
-        chosen = replace(chosen, controller=controller)
+        chosen = replace(chosen, controller=controller, controller_params=None)
     what_if = chosen != recorded
     inputs = chain_inputs(log)
     if not inputs:
@@ -237,4 +257,5 @@ def setup_from_robot_config(path: Path, recorded: ChainSetup) -> ChainSetup:
         ),
         route_params=recorded.route_params,
         vehicle=rt.vehicle,
+        antenna_m=rt.antenna_m,
     )

@@ -3,7 +3,7 @@
 It taps, without the nodes knowing: the chain (every input and output, `RecordingChain`), the
 bus topics (decoded measurements, base statuses, system errors, modes), the drivers' raw bytes
 (NMEA lines, PURE telegrams both ways), the MCC server's requests with the peer's identity,
-the GPS node's UTC-of-day readings, and the runtime's log. A recorder that stops (full disk)
+and the runtime's log. A recorder that stops (full disk)
 sends system error 0x0B to every MCC and the robot drives on.
 """
 
@@ -124,7 +124,9 @@ class RobotRecorder:
             },
         )
         chain = runtime.controller.chain
-        recorder.metadata("altar.chain", chain_description(chain, rt.controller, rt.vehicle))
+        recorder.metadata(
+            "altar.chain", chain_description(chain, rt.controller, rt.vehicle, rt.antenna_m)
+        )
         recorder.metadata("altar.runtime", {"config": _plain_without_secrets(rt)})
         if config_text is not None:
             recorder.attach("robot.toml", strip_secrets(config_text).encode())
@@ -167,16 +169,6 @@ class RobotRecorder:
     def tap_base(self, driver: Any) -> None:
         rec = self.recorder
         driver.raw_tap = lambda t, d, data: rec.raw("base", t, d, data)
-
-    def tap_utc(self, utc_day_s: Callable[[], float]) -> Callable[[], float]:
-        """Wrap the GPS node's UTC-of-day source: each value it used goes on the chain input."""
-
-        def tapped() -> float:
-            value = utc_day_s()
-            self.recorder.chain_input("utc", self._clock(), {"utc_day_s": value})
-            return value
-
-        return tapped
 
     def truth(
         self,

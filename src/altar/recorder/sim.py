@@ -47,7 +47,10 @@ class SimRecorder:
             "altar.run",
             {"source": "sim", "scenario": sc.name, "origin": list(sc.origin), "pid": os.getpid()},
         )
-        rec.metadata("altar.chain", chain_description(chain, controller, params))
+        rec.metadata(
+            "altar.chain",
+            chain_description(chain, controller, params, self.scenario.configured_antenna_m),
+        )
         rec.metadata("altar.scenario", {"scenario": plain(sc)})
         src = Path(sc.source)
         if src.is_file():
