@@ -136,7 +136,7 @@ async def _hardware_run(record: bool, d: Path) -> tuple[float, float]:
         cpu, robot_s = _proc_cpu_s(proc.pid) - cpu0, time.monotonic() - w0
         await c.close()
         proc.terminate()
-        await asyncio.wait_for(proc.wait(), 15)
+        await asyncio.wait_for(proc.wait(), 60)  # a loaded shared disk can make the fsync slow
     finally:
         if proc.returncode is None:
             proc.kill()
