@@ -264,9 +264,10 @@ def plot(log: RunLog, out_dir: Path) -> list[Path]:
 def _residuals(
     inputs: list[dict[str, Any]], est: list[dict[str, Any]], antenna_m: tuple[float, float]
 ) -> tuple[list[float], list[float], list[float], list[float]]:
-    """Each GPS fix and compass reading against the last estimate before it, as the fusion
-    filter sees them: the fix against the antenna's predicted place (the configured lever arm
-    turned by the heading), the compass against heading + the learnt compass bias."""
+    """Each GPS fix and compass reading against the last estimate before its arrival: the fix
+    against the antenna's predicted place (the lever arm in use, else the configured one, turned
+    by the heading; the GPS latency shows as an along-track offset while moving), the compass
+    against heading + the learnt compass bias."""
     pos_t: list[float] = []
     pos_r: list[float] = []
     head_t: list[float] = []
@@ -286,6 +287,9 @@ def _residuals(
         m = r["m"]
         h = to_float(last["heading_rad"])
         if r["kind"] == "position":
+            arm = last.get("antenna_m")  # the lever arm in use (learnt), when the estimate has it
+            if arm:
+                ax, ay = float(arm[0]), float(arm[1])
             px = to_float(last["x_m"]) + ax * math.cos(h) - ay * math.sin(h)
             py = to_float(last["y_m"]) + ax * math.sin(h) + ay * math.cos(h)
             pos_t.append(t)
