@@ -170,7 +170,9 @@ class McapSink:
         self._current = path
         if self.rotation is not None:
             self.rotation.directory.mkdir(parents=True, exist_ok=True)
-        options = MCAPWriteOptions(profile=self.profile, chunk_size=None)
+        # One chunk per flush (no size limit: flushes bound it), compressed on this thread: the
+        # SDK's default zstd thread pool costs 5× more CPU for chunks of half a second.
+        options = MCAPWriteOptions(profile=self.profile, chunk_size=None, compression_threads=0)
         target: Any = path
         if self._opener is not None:
             self._stream = target = self._opener(path)
