@@ -79,6 +79,7 @@ def _args(**kw):
         record=None,
         record_max_mb=None,
         record_keep=None,
+        state_dir=None,
     )
     return argparse.Namespace(**{**base, **kw})
 
@@ -93,6 +94,8 @@ def test_hardware_records_by_default_into_logs_rotated(tmp_path):
     assert record_options(_args(no_record=True), cfg) is None
     opts = record_options(_args(record_max_mb=5.0, record_keep=3), cfg)
     assert (opts.max_mb, opts.keep) == (5.0, 3)
+    state = record_options(_args(state_dir=str(tmp_path / "state")), cfg)
+    assert state.directory == tmp_path / "state" / "logs"
     # Without --config nothing is recorded unless asked.
     assert record_options(_args(), None) is None
     one = record_options(_args(record=str(tmp_path / "a.mcap")), None)

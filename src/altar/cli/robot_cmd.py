@@ -135,10 +135,47 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--battery-low-hold", action="store_true", help="also stop in auto when the battery is low"
     )
+    p.add_argument(
+        "--mavlink",
+        action="append",
+        type=_mavlink_url,
+        metavar="URL",
+        help="also serve MAVLink 2 (an ArduPilot rover for QGroundControl, Mission Planner, "
+        "MAVSDK): udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT (repeatable; "
+        "docs/mavlink.md)",
+    )
+    p.add_argument(
+        "--mavlink-key",
+        metavar="FILE",
+        help="sign MAVLink with the key of `altar keys mavlink FILE` (required off loopback "
+        "unless --insecure)",
+    )
+    p.add_argument(
+        "--mavlink-sysid", type=int, default=None, metavar="N", help="MAVLink system id (1)"
+    )
+    p.add_argument(
+        "--state-dir",
+        metavar="DIR",
+        help="where the robot keeps state across restarts (the MAVLink signing timestamp)",
+    )
+    p.add_argument(
+        "--ntrip",
+        type=_ntrip_where,
+        metavar="HOST:PORT/MOUNTPOINT",
+        help="RTK corrections from this NTRIP caster to the GPS receiver (docs/rtk.md; "
+        "replaces robot.toml's [ntrip] host, port and mountpoint)",
+    )
+    p.add_argument("--ntrip-user", metavar="USER", help="NTRIP user name")
+    p.add_argument(
+        "--ntrip-password-env",
+        metavar="VAR",
+        help="environment variable holding the NTRIP password (never logged)",
+    )
     rec = p.add_argument_group(
         "flight recorder",
-        "MCAP recordings (docs/recorder.md): on by default with --config, into logs/ next to the "
-        "configuration file, named <UTC>Z-<pid>.mcap and rotated",
+        "MCAP recordings (docs/recorder.md): on by default with --config, into logs/ in the "
+        "state directory (--state-dir, else the configuration file's), named "
+        "<UTC>Z-<pid>.mcap and rotated",
     )
     rec.add_argument("--record", metavar="FILE.mcap", help="record the run into this file")
     rec.add_argument(
@@ -170,6 +207,77 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _ntrip_where(text: str) -> tuple[str, int, str]:
+    where, _, mount = text.partition("/")
+    host, _, port = where.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) <= 65535 or not mount:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT/MOUNTPOINT")
+    return host, int(port), mount
+
+
+def ntrip_options(args: argparse.Namespace, base: Any = None) -> Any:
+    """The NTRIP settings: robot.toml's [ntrip] (base), overridden by the command line."""
+    from dataclasses import replace
+
+    from altar.rtk.ntrip_config import NtripConfig
+
+    where = getattr(args, "ntrip", None)
+    user = getattr(args, "ntrip_user", None)
+    env = getattr(args, "ntrip_password_env", None)
+    if where is None and base is None:
+        if user or env:
+            raise ValueError("--ntrip-user and --ntrip-password-env need --ntrip")
+        return None
+    if base is None:
+        assert where is not None
+        return replace(
+            NtripConfig(where[0], where[2], port=where[1]),
+            user=user or "",
+            password_env=env,
+        )
+    n = base
+    if where is not None:
+        n = replace(n, host=where[0], port=where[1], mountpoint=where[2])
+    if user:
+        n = replace(n, user=user)
+    if env:
+        n = replace(n, password_env=env, password_file=None)
+    return n
+
+
+def _mavlink_url(text: str) -> Any:
+    from altar.mavlink.config import parse_url
+
+    try:
+        return parse_url(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def mavlink_options(args: argparse.Namespace, base: Any = None) -> Any:
+    """The MAVLink settings: robot.toml's [mavlink] (base), overridden by the command line."""
+    from dataclasses import replace
+
+    from altar.mavlink.config import MavlinkConfig
+
+    urls = getattr(args, "mavlink", None)
+    key = getattr(args, "mavlink_key", None)
+    sysid = getattr(args, "mavlink_sysid", None)
+    state = getattr(args, "state_dir", None)
+    if not (urls or key or sysid is not None or state):
+        return base
+    m = base if base is not None else MavlinkConfig()
+    if urls:
+        m = replace(m, urls=tuple(urls))
+    if key:
+        m = replace(m, signing_key_file=Path(key))
+    if sysid is not None:
+        m = replace(m, sysid=sysid)
+    if state:
+        m = replace(m, state_dir=Path(state))
+    return m
+
+
 DEFAULT_RECORD_MAX_MB = 100.0
 DEFAULT_RECORD_KEEP = 20
 
@@ -195,7 +303,9 @@ def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
         except OSError:
             config_text = None  # load_robot_config reports it, naming the file
         if path is None and not args.no_record:
-            directory = config_path.parent / "logs"
+            # The robot's state directory: --state-dir, else the configuration's own.
+            state = getattr(args, "state_dir", None)
+            directory = (Path(state) if state else config_path.parent) / "logs"
             max_mb = DEFAULT_RECORD_MAX_MB if max_mb is None else max_mb
             keep = DEFAULT_RECORD_KEEP if keep is None else keep
     if path is None and directory is None:
@@ -238,6 +348,13 @@ def run(args: argparse.Namespace) -> int:
     from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
 
     try:
+        mavlink = mavlink_options(args)
+        ntrip = ntrip_options(args)
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
+
+    try:
         scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     except ScenarioError as e:
         print(f"altar robot: {e}", file=sys.stderr)
@@ -263,6 +380,8 @@ def run(args: argparse.Namespace) -> int:
         battery_low_pct=args.battery_low_pct,
         battery_low_hold=args.battery_low_hold,
         record=record,
+        mavlink=mavlink,
+        ntrip=ntrip,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))
@@ -288,6 +407,10 @@ async def _serve(robot: Any) -> int:
         await robot.stop()
         return 1
     print(f"altar robot: MCC port open on {robot.options.listen_host}:{robot.port}", flush=True)
+    mavlink = robot.runtime.mavlink
+    if mavlink is not None:
+        where = ", ".join(f"{k}:{h}:{p}" for k, h, p in mavlink.addresses)
+        print(f"altar robot: MAVLink on {where}", flush=True)
     waiter = asyncio.create_task(robot.wait())
     stopper = asyncio.create_task(stop.wait())
     await asyncio.wait({waiter, stopper}, return_when=asyncio.FIRST_COMPLETED)

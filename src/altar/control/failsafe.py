@@ -27,6 +27,8 @@ class StopReason(IntEnum):
     SAFETY_STOP = 0x08
     #: Not a stop: the chain's innovations stay out of range (Diagnostics `suspect` says which).
     CONFIG_SUSPECT = 0x0A
+    #: v1.1: no RTCM frame forwarded to the receiver for the configured timeout.
+    RTK_CORRECTIONS_LOST = 0x0C
 
 
 RTK_LOSS_ACTIONS = ("stop", "slow")

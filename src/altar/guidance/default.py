@@ -4,7 +4,7 @@ What it adds to the worksheets' helmsman, each for a cause 8.3 and 5.5 name:
 - Corner planning: at every waypoint a curvature-continuous turn (planning/corner.py) that leaves
   the line at the last moment the vehicle can still join the next one without overshoot; the
   controller moves the planner on itself (Command.advance) at the middle of the turn.
-- A speed profile: before a turn the speed falls, at 90 % of the deceleration the base can do, to
+- A speed profile: before a turn the speed falls, at 73 % of the deceleration the base can do, to
   the turn's speed; to the last waypoint it falls on the same profile, ending in a short linear
   approach so the stop lands within millimetres.
 - Tracking: line-of-sight steering to the path (the aim point a speed-scaled distance ahead) plus
@@ -17,7 +17,7 @@ What it adds to the worksheets' helmsman, each for a cause 8.3 and 5.5 name:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from altar.estimation.measurements import Estimate
 from altar.geo import wrap_angle
@@ -78,9 +78,14 @@ class PrecisionParams:
 
     @classmethod
     def for_vehicle(cls, vehicle: VehicleParams) -> PrecisionParams:
-        """The law's defaults with the configured vehicle's limits."""
+        """The law's defaults with the configured vehicle's limits; the planning decelerations
+        keep their margin below the vehicle's own (the RobuROC4's 2.73 m/s² gives 2.0)."""
+        d = cls()
+        brake = vehicle.wheel_decel_mps2 / ROBUROC4.wheel_decel_mps2
         return cls(
             limits=CornerLimits.for_vehicle(vehicle),
+            join=replace(d.join, decel_mps2=d.join.decel_mps2 * brake),
+            decel_mps2=d.decel_mps2 * brake,
             max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
         )
 
@@ -383,15 +388,22 @@ class PrecisionGuidance:
         x, y, th = estimate.x_m, estimate.y_m, estimate.heading_rad
         v_now = max(0.0, estimate.v_mps)
         pt, e = self._locate(x, y)
-        if (
-            abs(e) > p.replan_offset_m
-            or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
-        ) and t_s - self._replanned_t >= p.replan_interval_s:
-            # Far off the path (pushed, a skid the corner was not planned for, a route changed):
-            # a new join from here; in the turn onto the next segment, onto that segment.
-            if self._on_out() and route.next_segment is not None:
+        off = abs(e) > p.replan_offset_m
+        if self._on_out():
+            # In the turn onto the next segment, only a real offset counts (a skid the corner
+            # was not planned for): hand over and join that segment from where the vehicle is.
+            # The chain steps again at once on the next segment, so this command is not driven.
+            if (
+                off
+                and route.next_segment is not None
+                and t_s - self._replanned_t >= p.replan_interval_s
+            ):
                 self._join_next = True
                 return Command(0.0, 0.0, NO_DIAGNOSTICS, advance=True)
+        elif (
+            off or abs(wrap_angle(pt.heading_rad - th)) > p.replan_heading_rad
+        ) and t_s - self._replanned_t >= p.replan_interval_s:
+            # Far off the path (pushed, a route changed under it): a new join from here.
             self._plan_join(t_s, estimate, seg, route)
             pt, e = self._locate(x, y)
         piece = self._pieces[self._piece]

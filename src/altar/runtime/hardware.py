@@ -48,6 +48,17 @@ def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) 
         runtime_config = replace(
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
         )
+    try:
+        from altar.cli.robot_cmd import mavlink_options, ntrip_options
+
+        runtime_config = replace(
+            runtime_config,
+            mavlink=mavlink_options(args, runtime_config.mavlink),
+            ntrip=ntrip_options(args, runtime_config.ntrip),
+        )
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
     config = replace(config, runtime=runtime_config)
     try:
         return asyncio.run(_run(config, record))
@@ -93,6 +104,7 @@ async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
         ),
         clock.now,
     )
+    runtime.rtcm.write = gps.send  # RTCM corrections (NTRIP, GPS_RTCM_DATA) to the receiver
     compass = Os5000Driver(
         Os5000Config(
             path=config.compass.port,
@@ -155,6 +167,9 @@ async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
             f"altar robot: MCC port open on {config.runtime.listen_host}:{server.port}",
             flush=True,
         )
+        if runtime.mavlink is not None:
+            where = ", ".join(f"{k}:{h}:{p}" for k, h, p in runtime.mavlink.addresses)
+            print(f"altar robot: MAVLink on {where}", flush=True)
         await stop.wait()
         return 0
     finally:
@@ -168,6 +183,7 @@ async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
             await health
         if runtime.server is not None:
             await runtime.server.close()
+        await runtime.close_mavlink()
         await base.stop()
         await gps.stop()
         await compass.stop()

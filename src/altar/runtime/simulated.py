@@ -26,6 +26,8 @@ from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
 from altar.drivers.robubox import RobuboxConfig, RobuboxDriver
 from altar.estimation.calibration import CompassCalibration
+from altar.mavlink.config import MavlinkConfig
+from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.clock import ScaledClock, gps_epoch_for
 from altar.runtime.controller_node import ControllerConfig
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
@@ -83,6 +85,11 @@ class SimulatedRobotOptions:
     link_loss: str = "hold"
     battery_low_pct: int = 20
     battery_low_hold: bool = False
+    #: The MAVLink endpoint (`--mavlink URL`); None: none.
+    mavlink: MavlinkConfig | None = None
+    #: The NTRIP client; None: none. Corrections lost after correction_timeout_s (0x0C).
+    ntrip: NtripConfig | None = None
+    correction_timeout_s: float = 10.0
     #: The flight recorder (altar.recorder): an MCAP file, and/or Foxglove's live view.
     record: RecordOptions | None = None
 
@@ -139,6 +146,9 @@ class SimulatedRobot:
                 battery_low_pct=options.battery_low_pct,
                 battery_low_hold=options.battery_low_hold,
             ),
+            mavlink=options.mavlink,
+            ntrip=options.ntrip,
+            correction_timeout_s=options.correction_timeout_s,
         )
         self.runtime = Runtime(
             self.config,
@@ -153,7 +163,12 @@ class SimulatedRobot:
             self.recorder = open_robot_recorder(
                 self.runtime, options.record, source="simulated-robot", scenario=sc
             )
-        self.gps_emulator = GpsEmulator(self.world, tmp / "gps", utc_at_t0_s=self._gps_epoch)
+        self.gps_emulator = GpsEmulator(
+            self.world,
+            tmp / "gps",
+            utc_at_t0_s=self._gps_epoch,
+            rtcm_timeout_s=sc.sensors.rtcm_timeout_s,
+        )
         self.compass_emulator = CompassEmulator(self.world, tmp / "compass")
         self.base_emulator = RobuboxEmulator(
             EmulatorConfig(port=0, base=BaseConfig(wheel_factor=sc.vehicle.wheel_factor)),
@@ -163,6 +178,7 @@ class SimulatedRobot:
         )
         now = self.clock.now
         self.gps_driver = Mb100Driver(Mb100Config(path=str(tmp / "gps")), now)
+        self.runtime.rtcm.write = self.gps_driver.send  # RTCM corrections to the receiver
         self.compass_driver = Os5000Driver(Os5000Config(path=str(tmp / "compass")), now)
         self.base_driver: RobuboxDriver | None = None
         topics = self.runtime.topics
@@ -315,6 +331,7 @@ class SimulatedRobot:
             self._task = None
         if self.runtime.server is not None:
             await self.runtime.server.close()
+        await self.runtime.close_mavlink()
         if self.base_driver is not None:
             await self.base_driver.stop()
         await self.gps_driver.stop()

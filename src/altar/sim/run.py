@@ -19,7 +19,6 @@ from altar.estimation.measurements import (
     OdometryMeasurement,
     PositionMeasurement,
 )
-from altar.estimation.passthrough import PassthroughEstimator
 from altar.geo import compass_deg_to_heading_rad
 from altar.guidance.registry import make_controller
 from altar.planning.route import Route, RouteParams
@@ -52,8 +51,6 @@ class SimResult:
     aims: list[AimSample] = field(default_factory=list)
     route_finished_s: float | None = None
     stop_reason: StopReason | None = None
-    #: The duration limit ended the run (the route was not finished and stood still by then).
-    duration_limited: bool = False
 
 
 EstimatorFactory = Callable[[VehicleParams], Estimator]
@@ -68,10 +65,6 @@ class RunRecorder(Protocol):
 
     def on_truth(self, t_s: float, *row: float) -> None:
         """One true trajectory row (trajectory.COLUMNS, from x on), each dynamics step."""
-
-
-def _passthrough(p: VehicleParams) -> Estimator:
-    return PassthroughEstimator(p.half_track_m)
 
 
 def simulate(
@@ -188,7 +181,6 @@ def simulate(
             else:
                 still_since = None
         if t >= limit - 1e-9:
-            result.duration_limited = not (ended and still_since is not None)
             break
         world.step()
         step_no += 1

@@ -61,6 +61,10 @@ class SensorSettings:
     #: (robot time s, step s): the robot's clock jumps by step at that time (an NTP step).
     gps_clock_steps: tuple[tuple[float, float], ...] = ()
 
+    #: The receiver falls to RTK float this long after the last CRC-valid 1005 or MSM frame
+    #: written to it; None: corrections assumed present (version 1).
+    rtcm_timeout_s: float | None = None
+
 
 @dataclass(frozen=True, slots=True)
 class SlipPatch:
@@ -276,14 +280,19 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise r.fail("seed", f"must be an integer, got {seed!r}")
     start_segment = top.get("start_segment", 0)
+    # Counted as the route and the metrics count them: waypoints closer than 0.1 m merged.
+    from altar.sim.metrics import merged_waypoints
+
+    segments = len(merged_waypoints(waypoints)) - 1
     if (
         isinstance(start_segment, bool)
         or not isinstance(start_segment, int)
-        or not 0 <= start_segment < len(waypoints) - 1
+        or not 0 <= start_segment < max(1, segments)
     ):
         raise r.fail(
             "start_segment",
-            f"must be a segment index in [0, {len(waypoints) - 2}], got {start_segment!r}",
+            f"must be a segment index in [0, {max(0, segments - 1)}] (waypoints closer than "
+            f"0.1 m are merged), got {start_segment!r}",
         )
 
     return Scenario(
@@ -361,6 +370,9 @@ def _sensors(r: _Reader, data: Any) -> SensorSettings:
             g.get("amplitude_deg", dg.amplitude_deg), "sensors.degauss.amplitude_deg"
         )
         kw["degauss"] = Degauss(period, duration, amplitude)
+    if "rtcm_timeout_s" in s:
+        where = "sensors.rtcm_timeout_s"
+        kw["rtcm_timeout_s"] = r.number(s["rtcm_timeout_s"], where, _positive, "> 0")
     return SensorSettings(**{**_fields(d), **kw})
 
 
