@@ -111,8 +111,9 @@ def run(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as e:
             return _fail(str(e))
         # The log's mode column tells whether a failsafe stopped the run (metrics.log_safety_stop).
-        metrics = score_scenario(trajectory, scenario).metrics
-        _report(args, scenario, controller, metrics)
+        scored = score_scenario(trajectory, scenario)
+        _add_field(scenario, trajectory, scored, args.plot)
+        _report(args, scenario, controller, scored.metrics)
         return 0
 
     from altar.sim.run import simulate  # imported late: `altar --help` stays fast
@@ -136,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
     scoring = score_scenario(
         result.trajectory, scenario, safety_stop=result.stop_reason is not None
     )
+    _add_field(scenario, result.trajectory, scoring, args.plot)
     if args.log:
         try:
             result.trajectory.write_csv(args.log)
@@ -150,6 +152,22 @@ def run(args: argparse.Namespace) -> int:
             return _fail(f"--plot {args.plot}: {e.strerror or e}")
     _report(args, scenario, controller, scoring.metrics, result.stop_reason)
     return 0
+
+
+def _add_field(scenario: Scenario, tr: Trajectory, scoring: Any, plot: str | None) -> None:
+    """With [field]: segment kinds, the log's working column, the coverage figures and the log's
+    local frame as "origin" (docs/field.md)."""
+    if scenario.field_run is None:
+        return
+    scoring.metrics.setdefault("origin", {"lat": scenario.origin[0], "lon": scenario.origin[1]})
+    from altar.fieldwork.simfield import field_report
+
+    figures, cov = field_report(scenario.field_run, tr, scoring)
+    scoring.metrics["field"] = figures
+    if plot:
+        from altar.fieldwork.plots import write_coverage_plot
+
+        write_coverage_plot(scenario.field_run.plan, cov, plot, (tr.x, tr.y))
 
 
 def _mm(value: float | None) -> str:
@@ -205,6 +223,14 @@ def _report(
         f"  r.3 wheel reversals {m['wheel_reversals']} ({ok(m['wheel_reversals'] == 0)}),"
         f" reversing {m['reverse_s']:.2f} s"
     )
+    f = m.get("field")
+    if f is not None:
+        print(
+            f"  field: coverage {100 * f['coverage_ratio']:.2f} %,"
+            f" skipped {f['skipped_m2']:.2f} m², overlap {f['overlap_pp']:+.2f} pp,"
+            f" body outside {f['outside_m2']:.3f} m²,"
+            f" crop trodden {f['crop_trodden_m2']:.2f} m²"
+        )
     for s in m["segments"]:
         state = f"acquired after {s['acquire_m']:.2f} m" if s["acquired"] else "NOT acquired"
         print(
