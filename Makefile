@@ -36,7 +36,8 @@ lint: venv
 SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/altar/tls.py \
         src/altar/sim src/altar/drivers src/altar/dashboard src/altar/mission \
         src/altar/study src/altar/cli/study_cmd.py \
-        src/altar/mavlink src/altar/rtk
+        src/altar/mavlink src/altar/rtk \
+        src/altar/recorder
 
 SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
 

@@ -27,6 +27,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.demo_web_cmd",
     "altar.cli.acceptance_cmd",
     "altar.cli.study_cmd",
+    "altar.cli.log_cmd",
+    "altar.cli.replay_cmd",
 )
 
 

@@ -106,6 +106,7 @@ class SystemErrorCode(IntEnum):
     SAFETY_STOP = 0x08
     #: (ext, v1.1) Configuration suspect: the suspected setting is in Diagnostics `suspect`.
     CONFIG_SUSPECT = 0x0A
+    RECORDER_STOPPED = 0x0B  # v1.1 (ext): the flight recorder stopped; the robot keeps working
     RTK_CORRECTIONS_LOST = 0x0C  # v1.1
 
 
@@ -119,6 +120,7 @@ SYSTEM_ERROR_MEANINGS: dict[int, str] = {
     0x07: "unknown command type or header from this client (connection closed)",
     0x08: "safety stop taken",
     0x0A: "configuration suspect (see Diagnostics 'suspect')",
+    0x0B: "recorder stopped (disk full or write error); the robot keeps working",
     0x0C: "RTK corrections lost (none forwarded for the configured timeout)",
 }
 

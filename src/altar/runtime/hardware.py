@@ -10,6 +10,7 @@ import signal
 import sys
 import time
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
@@ -22,6 +23,9 @@ from altar.runtime.health_log import HealthLog
 from altar.runtime.runtime import Runtime, default_estimator
 from altar.tls import TlsError
 
+if TYPE_CHECKING:
+    from altar.recorder.robot import RecordOptions, RobotRecorder
+
 log = logging.getLogger(__name__)
 #: The chain's health lines: shown at the default (warning) level too, as the operator needs them.
 health_log = logging.getLogger("altar.robot.health")
@@ -29,7 +33,7 @@ health_log = logging.getLogger("altar.robot.health")
 FIRST_SAMPLES_TIMEOUT_S = 30.0
 
 
-def run_hardware(args: argparse.Namespace) -> int:
+def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) -> int:
     if health_log.level == logging.NOTSET:
         health_log.setLevel(logging.INFO)
     try:
@@ -57,7 +61,7 @@ def run_hardware(args: argparse.Namespace) -> int:
         return 2
     config = replace(config, runtime=runtime_config)
     try:
-        return asyncio.run(_run(config))
+        return asyncio.run(_run(config, record))
     except (CalibrationError, ValueError, TlsError) as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
@@ -78,10 +82,17 @@ async def _log_health(runtime: Runtime, clock: WallClock) -> None:
         await asyncio.sleep(HEALTH_LOG_PERIOD_S)
 
 
-async def _run(config: RobotConfig) -> int:
+async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
     clock = WallClock()
     runtime = Runtime(config.runtime, clock, estimator_factory=default_estimator)
     runtime.check_listen_policy()  # before touching any device
+    recorder: RobotRecorder | None = None
+    if record is not None:
+        from altar.recorder.robot import open_robot_recorder
+
+        recorder = open_robot_recorder(runtime, record)
+        if recorder.sinks_paths:
+            print(f"altar robot: recording into {recorder.sinks_paths[0]}", flush=True)
     topics = runtime.topics
     gps = Mb100Driver(
         Mb100Config(
@@ -111,6 +122,10 @@ async def _run(config: RobotConfig) -> int:
         ),
         clock=clock.now,
     )
+    if recorder is not None:
+        recorder.tap_gps(gps)
+        recorder.tap_compass(compass)
+        recorder.tap_base(base)
     # The sentence's UTC goes to the chain as GPS time: the system clock is never trusted.
     GpsNode(topics, gps)
     MagnetometerNode(topics, compass, lambda: runtime.controller.calibration)
@@ -146,6 +161,8 @@ async def _run(config: RobotConfig) -> int:
                 return 1
             await asyncio.sleep(0.05)
         server = await runtime.start_server()
+        if recorder is not None:
+            recorder.tap_server()
         print(
             f"altar robot: MCC port open on {config.runtime.listen_host}:{server.port}",
             flush=True,
@@ -170,6 +187,8 @@ async def _run(config: RobotConfig) -> int:
         await base.stop()
         await gps.stop()
         await compass.stop()
+        if recorder is not None:
+            recorder.close()
         c = runtime.controller
         log.log(
             logging.WARNING if c.overruns else logging.INFO,

@@ -20,7 +20,7 @@ import logging
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
 from altar.drivers.gps_mb100 import Mb100Config, Mb100Driver
@@ -41,6 +41,9 @@ from altar.sim.scenario import DEFAULT_ORIGIN, Scenario, parse_scenario
 from altar.sim.trajectory import COLUMNS
 from altar.sim.world import World
 from altar.vehicle.params import ROBUROC4
+
+if TYPE_CHECKING:
+    from altar.recorder.robot import RecordOptions, RobotRecorder
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +90,8 @@ class SimulatedRobotOptions:
     #: The NTRIP client; None: none. Corrections lost after correction_timeout_s (0x0C).
     ntrip: NtripConfig | None = None
     correction_timeout_s: float = 10.0
+    #: The flight recorder (altar.recorder): an MCAP file, and/or Foxglove's live view.
+    record: RecordOptions | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -151,6 +156,13 @@ class SimulatedRobot:
             estimator_factory=estimator_factory,
             calibration=calibration,
         )
+        self.recorder: RobotRecorder | None = None
+        if options.record is not None:
+            from altar.recorder.robot import open_robot_recorder
+
+            self.recorder = open_robot_recorder(
+                self.runtime, options.record, source="simulated-robot", scenario=sc
+            )
         self.gps_emulator = GpsEmulator(
             self.world,
             tmp / "gps",
@@ -170,6 +182,9 @@ class SimulatedRobot:
         self.compass_driver = Os5000Driver(Os5000Config(path=str(tmp / "compass")), now)
         self.base_driver: RobuboxDriver | None = None
         topics = self.runtime.topics
+        if self.recorder is not None:
+            self.recorder.tap_gps(self.gps_driver)
+            self.recorder.tap_compass(self.compass_driver)
         self.gps_node = GpsNode(topics, self.gps_driver)
         self.magnetometer_node = MagnetometerNode(
             topics, self.compass_driver, lambda: self.runtime.controller.calibration
@@ -200,6 +215,21 @@ class SimulatedRobot:
         mode = self.runtime.controller.mode
         while world.t + 0.005 <= t:
             world.step()
+            if self.recorder is not None:
+                st = world.state
+                v, w = world.true_speeds()
+                self.recorder.truth(
+                    world.t,
+                    st.x_m,
+                    st.y_m,
+                    st.heading_rad,
+                    v=v,
+                    omega=w,
+                    v_left=st.v_left_mps,
+                    v_right=st.v_right_mps,
+                    segment=segment,
+                    mode=mode,
+                )
             if self._log is not None:
                 st = world.state
                 v, w = world.true_speeds()
@@ -239,6 +269,8 @@ class SimulatedRobot:
             clock=self.clock.now,
         )
         self.base_node = RobuRoc4Node(self.runtime.topics, self.base_driver)
+        if self.recorder is not None:
+            self.recorder.tap_base(self.base_driver)
         # The clock and the world must run while drivers configure and the base handshakes.
         self._task = asyncio.create_task(self.runtime.run(), name="runtime")
         await self.gps_driver.start()
@@ -254,6 +286,8 @@ class SimulatedRobot:
                 planner.publish_active()
         await self._wait_ready()
         await self.runtime.start_server()
+        if self.recorder is not None:
+            self.recorder.tap_server()
         log.info("simulated robot ready: MCC port %s:%d", o.listen_host, self.port)
 
     async def _wait_ready(self) -> None:
@@ -309,4 +343,6 @@ class SimulatedRobot:
             self._log_file.close()
             self._log_file = None
             self._log = None
+        if self.recorder is not None:
+            self.recorder.close()
         self._tmp.cleanup()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 from altar.control.chain import MODE_AUTO, ChainOutput, ChainParams, OnboardChain
 from altar.control.failsafe import StopReason
@@ -55,6 +56,17 @@ class SimResult:
 EstimatorFactory = Callable[[VehicleParams], Estimator]
 
 
+class RunRecorder(Protocol):
+    """The flight recorder's hooks (altar.recorder.sim.SimRecorder): it may wrap the chain."""
+
+    def adopt(
+        self, chain: OnboardChain, controller: str, params: VehicleParams
+    ) -> OnboardChain: ...
+
+    def on_truth(self, t_s: float, *row: float) -> None:
+        """One true trajectory row (trajectory.COLUMNS, from x on), each dynamics step."""
+
+
 def simulate(
     scenario: Scenario,
     controller: str | None = None,
@@ -63,6 +75,7 @@ def simulate(
     estimator_factory: EstimatorFactory | None = None,
     record_aims: bool = True,
     estimator: str | None = None,
+    recorder: RunRecorder | None = None,
 ) -> SimResult:
     """Run a scenario to the end of its route (plus 0.5 s standstill) or its duration limit.
 
@@ -97,6 +110,8 @@ def simulate(
             speed_scale=speed_scale if speed_scale is not None else scenario.speed_scale,
         ),
     )
+    if recorder is not None:
+        chain = recorder.adopt(chain, name, robot_params)
     chain.set_mode(MODE_AUTO)
     result = SimResult(scenario, name, Trajectory())
     tr = result.trajectory
@@ -144,6 +159,19 @@ def simulate(
             segment,
             mode,
         )
+        if recorder is not None:
+            recorder.on_truth(
+                t,
+                st.x_m,
+                st.y_m,
+                st.heading_rad,
+                v,
+                omega,
+                st.v_left_mps,
+                st.v_right_mps,
+                segment,
+                mode,
+            )
         if ended:
             if abs(v) < STANDSTILL_SPEED_MPS:
                 if still_since is None:
