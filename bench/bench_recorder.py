@@ -27,10 +27,7 @@ from altar.recorder.mcap_sink import McapSink
 from altar.recorder.recorder import Recorder
 from altar.recorder.robot import LineSplitter, RecordOptions
 from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions
-from altar.sim.compass_emulator import CompassEmulator
-from altar.sim.gps_emulator import GpsEmulator
-from altar.sim.robubox_base import BaseConfig
-from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
+from altar.sim.emulated_hardware import emulated_hardware
 from altar.sim.scenario import parse_scenario
 from altar.sim.world import World
 from bench.table import print_table
@@ -88,63 +85,35 @@ async def _hardware_run(record: bool, d: Path) -> tuple[float, float]:
     an MCC drives it by hand, and the MB per hour it recorded."""
     sc = parse_scenario({"origin": {"lat": 57.0147, "lon": 9.986}, "waypoints": [[0, 0], [9, 0]]})
     world = World(sc)
-    gps, compass = GpsEmulator(world, d / "gps"), CompassEmulator(world, d / "compass")
-    base = RobuboxEmulator(
-        EmulatorConfig(port=0, base=BaseConfig()),
-        model=world,
-        clock=lambda: world.t,
-        advance_model=False,
-    )
-    await gps.start()
-    await compass.start()
-    await base.start()
-    t0 = time.monotonic()
-
-    async def tick() -> None:
-        while True:
-            world.advance(time.monotonic() - t0)
-            await asyncio.sleep(0.01)
-
-    ticker = asyncio.create_task(tick())
-    host, port = base.address
-    config = d / "robot.toml"
-    config.write_text(
-        f"[mission]\norigin = {{ lat = 57.0147, lon = 9.986 }}\n"
-        f'[gps]\nport = "{d / "gps"}"\n[compass]\nport = "{d / "compass"}"\n'
-        f'[base]\nhost = "{host}"\nport = {port}\n[server]\nlisten = "127.0.0.1:0"\n'
-        "[vehicle]\nantenna_m = [0.0, 0.0]\n"
-    )
-    args = [sys.executable, "-m", "altar", "robot", "--config", str(config)]
-    if not record:
-        args.append("--no-record")
-    proc = await asyncio.create_subprocess_exec(
-        *args, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL
-    )
-    try:
-        assert proc.stdout is not None
-        line = b""
-        while b"MCC port open" not in line:
-            line = await asyncio.wait_for(proc.stdout.readline(), 30)
-            if not line:
-                raise RuntimeError("altar robot --config did not start")
-        c = await MccClient.connect("127.0.0.1", int(line.decode().rsplit(":", 1)[1]))
-        await asyncio.sleep(1.0)  # past start-up
-        cpu0, w0 = _proc_cpu_s(proc.pid), time.monotonic()
-        while time.monotonic() - w0 < HARDWARE_S:
-            await c.drive(0.4, 0.05)
-            await asyncio.sleep(0.2)
-        cpu, robot_s = _proc_cpu_s(proc.pid) - cpu0, time.monotonic() - w0
-        await c.close()
-        proc.terminate()
-        await asyncio.wait_for(proc.wait(), 60)  # a loaded shared disk can make the fsync slow
-    finally:
-        if proc.returncode is None:
-            proc.kill()
-            await proc.wait()
-        ticker.cancel()
-        await base.stop()
-        await gps.stop()
-        await compass.stop()
+    async with emulated_hardware(world, d) as hw:
+        config, t0 = hw.config, hw.t0_monotonic_s
+        args = [sys.executable, "-m", "altar", "robot", "--config", str(config)]
+        if not record:
+            args.append("--no-record")
+        proc = await asyncio.create_subprocess_exec(
+            *args, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL
+        )
+        try:
+            assert proc.stdout is not None
+            line = b""
+            while b"MCC port open" not in line:
+                line = await asyncio.wait_for(proc.stdout.readline(), 30)
+                if not line:
+                    raise RuntimeError("altar robot --config did not start")
+            c = await MccClient.connect("127.0.0.1", int(line.decode().rsplit(":", 1)[1]))
+            await asyncio.sleep(1.0)  # past start-up
+            cpu0, w0 = _proc_cpu_s(proc.pid), time.monotonic()
+            while time.monotonic() - w0 < HARDWARE_S:
+                await c.drive(0.4, 0.05)
+                await asyncio.sleep(0.2)
+            cpu, robot_s = _proc_cpu_s(proc.pid) - cpu0, time.monotonic() - w0
+            await c.close()
+            proc.terminate()
+            await asyncio.wait_for(proc.wait(), 60)  # a loaded shared disk can make the fsync slow
+        finally:
+            if proc.returncode is None:
+                proc.kill()
+                await proc.wait()
     files = list((d / "logs").glob("*.mcap"))
     mb = sum(f.stat().st_size for f in files) / 1e6
     for f in files:

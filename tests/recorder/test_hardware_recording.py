@@ -13,10 +13,7 @@ import time
 from altar.client import MccClient
 from altar.recorder.reader import read_log
 from altar.recorder.replay import replay
-from altar.sim.compass_emulator import CompassEmulator
-from altar.sim.gps_emulator import GpsEmulator
-from altar.sim.robubox_base import BaseConfig
-from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
+from altar.sim.emulated_hardware import emulated_hardware
 from altar.sim.scenario import parse_scenario
 from altar.sim.world import World
 
@@ -26,69 +23,38 @@ def test_hardware_runs_are_recorded_by_default_with_the_configuration(tmp_path):
     world = World(sc)
 
     async def main():
-        gps = GpsEmulator(world, tmp_path / "gps")
-        compass = CompassEmulator(world, tmp_path / "compass")
-        base = RobuboxEmulator(
-            EmulatorConfig(port=0, base=BaseConfig()),
-            model=world,
-            clock=lambda: world.t,
-            advance_model=False,
-        )
-        await gps.start()
-        await compass.start()
-        await base.start()
-        t0 = time.monotonic()
-
-        async def tick():
-            while True:
-                world.advance(time.monotonic() - t0)
-                await asyncio.sleep(0.01)
-
-        ticker = asyncio.create_task(tick())
-        host, port = base.address
-        config = tmp_path / "robot.toml"
-        config.write_text(
-            f"[mission]\norigin = {{ lat = 57.0147, lon = 9.986 }}\n"
-            f'[gps]\nport = "{tmp_path / "gps"}"\n'
-            f'[compass]\nport = "{tmp_path / "compass"}"\n'
-            f'[base]\nhost = "{host}"\nport = {port}\n'
-            f'[server]\nlisten = "127.0.0.1:0"\n'
-            "[vehicle]\nantenna_m = [0.0, 0.0]\n"
-        )
-        proc = await asyncio.create_subprocess_exec(
-            sys.executable,
-            "-m",
-            "altar",
-            "robot",
-            "--config",
-            str(config),
-            stdout=asyncio.subprocess.PIPE,
-            stderr=asyncio.subprocess.PIPE,
-            start_new_session=True,
-        )
-        try:
-            lines = []
-            deadline = time.monotonic() + 30
-            while not (lines and b"MCC port open" in lines[-1]) and time.monotonic() < deadline:
-                lines.append(await asyncio.wait_for(proc.stdout.readline(), 30))
-                assert lines[-1], (await proc.stderr.read()).decode()
-            mcc_port = int(lines[-1].decode().rsplit(":", 1)[1])
-            c = await MccClient.connect("127.0.0.1", mcc_port)
-            assert await c.get_mode() == 2
-            await c.drive(0.3, 0.0)
-            await asyncio.sleep(1.0)
-            await c.close()
-            os.killpg(proc.pid, signal.SIGTERM)
-            assert await asyncio.wait_for(proc.wait(), 15) == 0
-        finally:
-            if proc.returncode is None:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                await proc.wait()
-            ticker.cancel()
-            await base.stop()
-            await gps.stop()
-            await compass.stop()
+        async with emulated_hardware(world, tmp_path) as hw:
+            config = hw.config
+            proc = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "altar",
+                "robot",
+                "--config",
+                str(config),
+                stdout=asyncio.subprocess.PIPE,
+                stderr=asyncio.subprocess.PIPE,
+                start_new_session=True,
+            )
+            try:
+                lines = []
+                deadline = time.monotonic() + 30
+                while not (lines and b"MCC port open" in lines[-1]) and time.monotonic() < deadline:
+                    lines.append(await asyncio.wait_for(proc.stdout.readline(), 30))
+                    assert lines[-1], (await proc.stderr.read()).decode()
+                mcc_port = int(lines[-1].decode().rsplit(":", 1)[1])
+                c = await MccClient.connect("127.0.0.1", mcc_port)
+                assert await c.get_mode() == 2
+                await c.drive(0.3, 0.0)
+                await asyncio.sleep(1.0)
+                await c.close()
+                os.killpg(proc.pid, signal.SIGTERM)
+                assert await asyncio.wait_for(proc.wait(), 15) == 0
+            finally:
+                if proc.returncode is None:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(proc.pid, signal.SIGKILL)
+                    await proc.wait()
         return [line.decode() for line in lines]
 
     lines = asyncio.run(main())
