@@ -46,8 +46,8 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--estimator",
         choices=("fusion", "passthrough"),
-        help="pose estimator (default: the controller's own — helmsman: passthrough, "
-        "the others: fusion)",
+        help="pose estimator, overriding the scenario's [robot] estimator (default: that, else "
+        "the controller's own — helmsman: passthrough, the others: fusion)",
     )
     p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")
     p.add_argument(
