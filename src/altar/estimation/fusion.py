@@ -83,10 +83,8 @@ class FusionParams:
     compass_gate: float = 3.0
     #: GPS position / velocity gates (sigmas).
     gps_gate: float = 5.0
-    #: After this many consecutive rejections a sensor is accepted again (re-synchronising):
-    #: 0.3 s at 20 Hz, past a 0.2 s degauss spike and inside the 0.5 s heading failsafe (at 12,
-    #: a skid re-learnt in mud let the compass be refused until 0x05 stopped the robot).
-    max_consecutive_rejects: int = 6
+    #: After this many consecutive rejections a sensor is accepted again (re-synchronising).
+    max_consecutive_rejects: int = 12
     #: Prior spreads.
     initial_bias_sigma_rad: float = math.radians(4.0)
     initial_yaw_scale_sigma: float = 0.2
