@@ -12,6 +12,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from altar.study import STUDY_SEED
 from altar.study.distribution import without
 from altar.study.runner import (
     LocalBackend,
@@ -25,7 +26,7 @@ from altar.study.runner import (
 from altar.study.summary import summarize
 from bench.table import print_table
 
-SEED = 12
+SEED = STUDY_SEED
 RUNS = 1000
 LAWS = ("default", "helmsman", "pure_pursuit", "stanley", "rpp")
 BASELINES = ("helmsman", "pure_pursuit", "stanley", "rpp")

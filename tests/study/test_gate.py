@@ -4,6 +4,7 @@ acquired, no limit cycle. The 1000-draw figures are `make bench`'s (bench/bench_
 
 from __future__ import annotations
 
+from altar.study import STUDY_SEED
 from altar.study.runner import (
     LocalBackend,
     default_jobs,
@@ -14,7 +15,7 @@ from altar.study.runner import (
 )
 from altar.study.summary import summarize
 
-GATE_SEED = 12
+GATE_SEED = STUDY_SEED
 GATE_RUNS = 30
 
 

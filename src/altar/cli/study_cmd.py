@@ -8,10 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from altar.guidance.registry import available_controllers, make_controller
+from altar.study import STUDY_SEED as DEFAULT_SEED
 
 DEFAULT_RUNS = 100
-#: The seed docs/study.md and docs/precision.md quote, and the `make test` gate draws at.
-DEFAULT_SEED = 12
 
 
 def register(sub: Any) -> None:

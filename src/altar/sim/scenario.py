@@ -96,9 +96,6 @@ class VehicleSettings:
         return self.yaw_slip
 
 
-ESTIMATOR_NAMES = ("fusion", "passthrough")
-
-
 @dataclass(frozen=True, slots=True)
 class RobotSettings:
     """[robot]: what the robot is configured with (its robot.toml); None = the true value."""
@@ -442,9 +439,12 @@ def _vehicle(r: _Reader, data: Any) -> VehicleSettings:
 def _robot(r: _Reader, data: Any) -> RobotSettings:
     t = r.table(data, "robot", {"gps_antenna_m", "wheel_factor", "estimator"})
     estimator = t.get("estimator")
-    if estimator is not None and estimator not in ESTIMATOR_NAMES:
+    # The estimators' own list; imported here, as it brings numpy (scenarios parse without).
+    from altar.estimation.select import ESTIMATORS
+
+    if estimator is not None and estimator not in ESTIMATORS:
         raise r.fail(
-            "robot.estimator", f"must be one of {', '.join(ESTIMATOR_NAMES)}, got {estimator!r}"
+            "robot.estimator", f"must be one of {', '.join(ESTIMATORS)}, got {estimator!r}"
         )
     return RobotSettings(
         gps_antenna_m=r.pair(t["gps_antenna_m"], "robot.gps_antenna_m")
