@@ -69,3 +69,19 @@ def test_slip_lowers_the_turn_speed() -> None:
 
 def test_straight_on_needs_no_corner() -> None:
     assert plan_corner((0, 0), (10, 0), (20, 0), 0.055) is None
+
+
+def test_a_slow_vehicles_narrow_feasible_band_is_found():
+    # At 0.326-0.328 of the RobuROC4's top speed the feasible turn speeds lie between the coarse
+    # scan's 0.1 m/s samples; the fine rescan finds them (a property test drew 0.328125).
+    import dataclasses
+
+    from altar.planning.segments import change_segment_distance, next_angle
+    from altar.vehicle.params import ROBUROC4
+
+    a, b, c = (0.0, 0.0), (20.0, 0.0), (20.0, 20.0)
+    change = change_segment_distance(next_angle(a, b, c), 20.0)
+    for f in (0.326, 0.327, 0.328125):
+        v = dataclasses.replace(ROBUROC4, max_wheel_speed_mps=f * ROBUROC4.max_wheel_speed_mps)
+        corner = plan_corner(a, b, c, change, limits=CornerLimits.for_vehicle(v))
+        assert corner is not None and corner.speed_mps <= v.max_wheel_speed_mps

@@ -216,21 +216,24 @@ def turn_speed(
     """
     v_hi = lim.max_speed_mps * speed_scale
     v_lo = lim.min_wheel_speed_mps * 1.5
-    coarse = 0.1
-    v = v_hi
-    while v >= v_lo - 1e-9:
-        d = _design(turn, v, change_m, cap_m, yaw_scale, speed_scale, lim)
-        if d is not None:
-            best = (v, *d)
-            fine = v + 0.02
-            while fine < min(v + coarse, v_hi + 1e-9):
-                d2 = _design(turn, fine, change_m, cap_m, yaw_scale, speed_scale, lim)
-                if d2 is None:
-                    break
-                best = (fine, *d2)
-                fine += 0.02
-            return best
-        v -= coarse
+    fine_step = 0.02
+    # A feasible band narrower than the coarse step can fall between its samples (a slow
+    # vehicle's): only then is the scan repeated at the fine step.
+    for coarse in (0.1, fine_step):
+        v = v_hi
+        while v >= v_lo - 1e-9:
+            d = _design(turn, v, change_m, cap_m, yaw_scale, speed_scale, lim)
+            if d is not None:
+                best = (v, *d)
+                fine = v + fine_step
+                while fine < min(v + coarse, v_hi + 1e-9):
+                    d2 = _design(turn, fine, change_m, cap_m, yaw_scale, speed_scale, lim)
+                    if d2 is None:
+                        break
+                    best = (fine, *d2)
+                    fine += fine_step
+                return best
+            v -= coarse
     return None
 
 
