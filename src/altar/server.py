@@ -215,6 +215,9 @@ class _Connection(asyncio.Protocol):
         self.stats = ConnectionStats(f"{peer[0]}:{peer[1]}" if peer else "?")
         self.server._connections.append(self)
         self.server.session.join(self, self.server.current_tick, self.server.wall())
+        if self.server.session.restart_pending:
+            # A restarted robot tells each newcomer first (the runtime repeats it every 1 s).
+            self._write(encode(SystemErrorPacket(SystemErrorCode.RUNTIME_RESTARTED)))
 
     def connection_lost(self, exc: Exception | None) -> None:
         self.closing = True

@@ -25,6 +25,8 @@ class StopReason(IntEnum):
     HEADING_LOST = 0x05
     VEHICLE_LINK_LOST = 0x06
     SAFETY_STOP = 0x08
+    #: Not a stop: the runtime restarted from kept state (it stands in mode 2 until commanded).
+    RUNTIME_RESTARTED = 0x09
     #: Not a stop: the chain's innovations stay out of range (Diagnostics `suspect` says which).
     CONFIG_SUSPECT = 0x0A
     #: v1.1: no RTCM frame forwarded to the receiver for the configured timeout.

@@ -47,6 +47,8 @@ class ParamTable:
             raise ValueError(f"duplicate parameter ids in {ids}")
         self._params = list(params)
         self._index = {p.param_id: i for i, p in enumerate(self._params)}
+        #: Told (id, value in force) after every accepted set: the runtime keeps parameters.
+        self.on_set: Callable[[str, float], None] | None = None
 
     def __len__(self) -> int:
         return len(self._params)
@@ -73,4 +75,7 @@ class ParamTable:
                 f"{param_id} = {value!r} is outside [{p.min_value:g}, {p.max_value:g}]"
             )
         p.set(value)
-        return p.get()
+        now = p.get()
+        if self.on_set is not None:
+            self.on_set(param_id, now)
+        return now

@@ -8,7 +8,10 @@ over both follows one rule set:
 - link loss: wall seconds since Mission Control was last heard (the controller, or, once it has
   left, any live client), and the timeout after which control is released;
 - arming: MAVLink motion needs an armed vehicle; an ALTAR Set mode arms implicitly;
-- subscription due times, in ticks of the robot clock (statuses and MAVLink streams alike).
+- subscription due times, in ticks of the robot clock (statuses and MAVLink streams alike);
+- the restart notice: after a restart from kept state, system error 0x09 is due to every new
+  client and every `RESTART_NOTICE_PERIOD_S` wall seconds to all, until a commanding request is
+  accepted.
 
 Nothing here reads a clock: every call is given the wall time or the tick it happens at. A client
 is any hashable key — an ALTAR connection, or a MAVLink ground station (sysid, compid, link).
@@ -19,6 +22,9 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable
 from dataclasses import dataclass, field
+
+#: Wall seconds between repeats of the restart notice (system error 0x09).
+RESTART_NOTICE_PERIOD_S = 1.0
 
 
 @dataclass(slots=True)
@@ -49,6 +55,9 @@ class MissionSession:
         self._departed_controller_wall_s: float | None = None
         self._last_heard_any_wall_s: float | None = None
         self.armed = False
+        #: A restart notice is pending (0x09), and when it was last sent to all (wall s).
+        self.restart_pending = False
+        self._restart_sent_wall_s: float | None = None
 
     # --- clients --------------------------------------------------------------------------
     def join(self, client: Hashable, tick: int, wall_s: float) -> None:
@@ -101,6 +110,9 @@ class MissionSession:
     def commanded(self, client: Hashable, accepted: bool) -> None:
         """A commanding request was answered: control is taken by the first *accepted* one (a
         rejected one changes nothing)."""
+        if accepted:
+            # Someone took charge of the restarted robot: the notice has been read.
+            self.restart_pending = False
         if accepted and self._controller is None and client in self._clients:
             self._controller = client
             self._departed_controller_wall_s = None
@@ -130,6 +142,23 @@ class MissionSession:
             return None
         self.release_control()
         return silent
+
+    # --- the restart notice -----------------------------------------------------------------
+    def announce_restart(self) -> None:
+        """The runtime came up from kept state: 0x09 is due now and until a command is accepted."""
+        self.restart_pending = True
+        self._restart_sent_wall_s = None
+
+    def restart_notice_due(self, wall_s: float) -> bool:
+        """True when 0x09 is to be sent to every client now (then every period); a new client
+        gets it on connecting, whatever this says."""
+        if not self.restart_pending:
+            return False
+        last = self._restart_sent_wall_s
+        if last is not None and wall_s - last < RESTART_NOTICE_PERIOD_S:
+            return False
+        self._restart_sent_wall_s = wall_s
+        return True
 
     # --- arming ---------------------------------------------------------------------------
     def arm(self) -> None:

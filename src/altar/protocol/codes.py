@@ -104,6 +104,8 @@ class SystemErrorCode(IntEnum):
     VEHICLE_LINK_LOST = 0x06
     UNKNOWN_COMMAND = 0x07
     SAFETY_STOP = 0x08
+    #: (ext, v1.1) The runtime restarted from kept state; the robot stands in mode 2.
+    RUNTIME_RESTARTED = 0x09
     #: (ext, v1.1) Configuration suspect: the suspected setting is in Diagnostics `suspect`.
     CONFIG_SUSPECT = 0x0A
     RECORDER_STOPPED = 0x0B  # v1.1 (ext): the flight recorder stopped; the robot keeps working
@@ -119,6 +121,7 @@ SYSTEM_ERROR_MEANINGS: dict[int, str] = {
     0x06: "vehicle link lost",
     0x07: "unknown command type or header from this client (connection closed)",
     0x08: "safety stop taken",
+    0x09: "the runtime restarted; route, cursor and calibration kept; standing in mode 2",
     0x0A: "configuration suspect (see Diagnostics 'suspect')",
     0x0B: "recorder stopped (disk full or write error); the robot keeps working",
     0x0C: "RTK corrections lost (none forwarded for the configured timeout)",

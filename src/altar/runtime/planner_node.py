@@ -8,7 +8,7 @@ capacity). The mission origin is the configured one, else the first waypoint aft
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from altar.geo import GeoError, LocalFrame
@@ -53,6 +53,9 @@ class WaypointPlannerNode:
             self._fence_local = [self.frame.to_local(*p) for p in config.geofence]
         #: Called after a clear (the controller stops a vehicle in auto).
         self.on_cleared: Callable[[], None] | None = None
+        #: Called after the route changed (an add, a clear), before the request is answered:
+        #: the runtime writes its kept state there, so an acknowledged waypoint survives a crash.
+        self.on_changed: Callable[[], None] | None = None
 
     # --- services -------------------------------------------------------------------------
     def add_waypoint(self, lat_deg: float, lon_deg: float) -> tuple[int, str]:
@@ -91,6 +94,8 @@ class WaypointPlannerNode:
         self.topics.waypoint.publish(Waypoint(lat_deg, lon_deg), self._clock())
         if published is not None:
             self._publish(published)
+        if self.on_changed is not None:
+            self.on_changed()
         return ADD_OK, ""
 
     def clear_waypoints(self) -> None:
@@ -101,6 +106,34 @@ class WaypointPlannerNode:
         self.topics.line_segment.publish(INVALID_SEGMENT, self._clock())
         if self.on_cleared is not None:
             self.on_cleared()
+        if self.on_changed is not None:
+            self.on_changed()
+
+    def restore(
+        self,
+        origin: tuple[float, float] | None,
+        waypoints: Sequence[tuple[float, float]],
+        cursor: int,
+    ) -> str | None:
+        """Load a kept route (after a restart): the kept mission origin unless one is configured,
+        the waypoints through the same checks as the MCC's, the cursor. A waypoint the present
+        configuration refuses leaves the route empty; the reason is returned (None: restored)."""
+        if self.config.origin is None and origin is not None:
+            self.frame = LocalFrame.at(*origin)
+        for lat, lon in waypoints:
+            code, reason = self.add_waypoint(lat, lon)
+            if code != ADD_OK:
+                self.clear_waypoints()
+                return reason
+        self.route.select(cursor)
+        self.publish_active()
+        return None
+
+    @property
+    def origin(self) -> tuple[float, float] | None:
+        """The mission origin in force (configured, or the first waypoint's), None if none."""
+        f = self.frame
+        return None if f is None else (f.origin_lat_deg, f.origin_lon_deg)
 
     def get_waypoints(self) -> list[tuple[float, float]]:
         return list(self._geo)

@@ -30,12 +30,14 @@ from altar.estimation.passthrough import PassthroughEstimator
 from altar.guidance.registry import make_controller
 from altar.mavlink.config import MavlinkConfig
 from altar.mission.session import MissionSession
+from altar.mission.state import Geofence, RobotState
 from altar.rtk.forwarder import RtcmForwarder
 from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.clock import Clock
 from altar.runtime.controller_node import ControllerConfig, ControllerNode
 from altar.runtime.planner_node import PlannerConfig, WaypointPlannerNode
 from altar.runtime.robot import OnboardRobot
+from altar.runtime.state_store import Loaded, StateStore, atomic_write, load_with_fallback
 from altar.runtime.topics import Topics
 from altar.server import MccServer
 from altar.vehicle.params import ROBUROC4, VehicleParams
@@ -93,6 +95,11 @@ class RuntimeConfig:
     #: without a forwarded RTCM frame means corrections lost (0x0C).
     ntrip: NtripConfig | None = None
     correction_timeout_s: float = 10.0
+    #: The robot's state directory (docs/runtime.md, "Persistent state"): the route, cursor,
+    #: origin, geofence and parameters are kept in it; None: nothing is kept.
+    state_dir: Path | None = None
+    #: Where the geofence (planner.geofence) came from, as kept with it (a file, robot.toml).
+    geofence_source: str = ""
 
     def __post_init__(self) -> None:
         from altar.estimation.select import ESTIMATORS
@@ -107,12 +114,30 @@ class RuntimeConfig:
 
 def load_calibration_file(path: Path | None) -> CompassCalibration | None:
     """The calibration file, or None when there is none yet (the robot is uncalibrated)."""
-    if path is None or not path.exists():
-        return None
+    return load_calibration(path).value
+
+
+def load_calibration(path: Path | None) -> Loaded[CompassCalibration]:
+    """The calibration file, else its previous good copy (saying why); CalibrationError when
+    neither is usable; no value when there is none yet (the robot is uncalibrated)."""
+    if path is None:
+        return Loaded(None)
     try:
-        return parse_calibration(path.read_text(encoding="utf-8"))
-    except (OSError, CalibrationError) as e:
-        raise CalibrationError(f"{path}: {e}") from None
+        return load_with_fallback(path, parse_calibration)
+    except ValueError as e:
+        raise CalibrationError(str(e)) from None
+
+
+def kept_geofence(config: RuntimeConfig, kept: RobotState | None) -> RuntimeConfig:
+    """The geofence in force: the configured one, else the kept one (with its origin)."""
+    if kept is None or kept.geofence is None or config.planner.geofence:
+        return config
+    origin = config.planner.origin or kept.origin
+    if origin is None:
+        return config
+    planner = replace(config.planner, origin=origin, geofence=kept.geofence.vertices)
+    log.warning("geofence: the kept one (%s) applies", kept.geofence.source or "no source")
+    return replace(config, planner=planner, geofence_source=kept.geofence.source)
 
 
 class Runtime:
@@ -127,6 +152,13 @@ class Runtime:
         estimator_factory: EstimatorFactory = default_estimator,
         calibration: CompassCalibration | None = None,
     ) -> None:
+        #: The kept state (None: no state directory, or nothing kept yet).
+        self.state_store: StateStore | None = None
+        kept: Loaded[RobotState] = Loaded(None)
+        if config.state_dir is not None:
+            self.state_store = StateStore(config.state_dir)
+            kept = self.state_store.load()  # StateFileError: `altar robot` exits 2
+            config = kept_geofence(config, kept.value)
         self.config = config
         self.clock = clock
         self.wall = wall
@@ -148,8 +180,10 @@ class Runtime:
                 control_period_s=config.control.control_period_s,
             ),
         )
+        calibration_fell_back = None
         if calibration is None:
-            calibration = load_calibration_file(config.calibration_path)
+            loaded_cal = load_calibration(config.calibration_path)
+            calibration, calibration_fell_back = loaded_cal.value, loaded_cal.fell_back
         self.controller = ControllerNode(
             self.topics,
             self.planner,
@@ -173,14 +207,82 @@ class Runtime:
         self.before_control: Callable[[float], None] | None = None
         self.ticks = 0
         self._stop = asyncio.Event()
+        #: Writable parameters as last set (kept), and the cursor last written.
+        self._parameters: dict[str, float] = {}
+        self._kept_cursor = self.planner.route.cursor
+        if kept.value is not None or calibration_fell_back is not None:
+            self._restore(kept, calibration_fell_back)
+        self.planner.on_changed = self.save_state
+
+    # --- the kept state ---------------------------------------------------------------------
+    def _restore(self, kept: Loaded[RobotState], calibration_fell_back: str | None) -> None:
+        """Come up from kept state: its route and cursor, its parameters, mode 2 standing, and
+        the restart notice (0x09) until an MCC commands."""
+        state = kept.value
+        if state is not None:
+            why = self.planner.restore(state.origin, state.route, state.cursor)
+            if why is not None:
+                log.error("the kept route does not fit the configuration (%s): not restored", why)
+            self._kept_cursor = self.planner.route.cursor
+            self._apply_parameters(state.parameters)
+            log.warning(
+                "restarted from %s: a route of %d waypoints, cursor on segment %d; standing in "
+                "mode 2 until an MCC commands (system error 0x09)",
+                kept.path,
+                len(self.planner.route),
+                self.planner.route.cursor,
+            )
+        else:
+            log.warning("restarted: standing in mode 2 until an MCC commands (system error 0x09)")
+        self.session.announce_restart()
+
+    def _apply_parameters(self, params: tuple[tuple[str, float], ...]) -> None:
+        if not params:
+            return
+        from altar.mavlink.onboard import onboard_params
+        from altar.mavlink.params import ParamError
+
+        table = onboard_params(self)
+        for name, value in params:
+            try:
+                table.set(name, value)
+                self._parameters[name] = value
+            except ParamError as e:
+                log.warning("kept parameter not applied: %s", e)
+
+    def _parameter_set(self, name: str, value: float) -> None:
+        self._parameters[name] = value
+        self.save_state()
+
+    def kept_state(self) -> RobotState:
+        """The state as it stands (what `save_state` writes)."""
+        p = self.planner
+        fence = self.config.planner.geofence
+        return RobotState(
+            origin=p.origin,
+            route=tuple(p.get_waypoints()),
+            cursor=p.route.cursor,
+            geofence=Geofence(fence, self.config.geofence_source) if fence else None,
+            parameters=tuple(sorted(self._parameters.items())),
+        )
+
+    def save_state(self) -> None:
+        """Write the kept state if it changed (durable on return; a write error is logged)."""
+        store = self.state_store
+        if store is None:
+            return
+        self._kept_cursor = self.planner.route.cursor
+        try:
+            store.save(self.kept_state())
+        except OSError as e:
+            log.error("robot state not saved in %s: %s", store.path, e)
 
     def _store_calibration(self, cal: CompassCalibration) -> None:
         path = self.config.calibration_path
         if path is None:
             return
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(dump_calibration(cal), encoding="utf-8")
-        tmp.replace(path)  # atomic: a crash never leaves half a calibration file
+        # Atomic, fsynced, the previous one kept: a crash never leaves half a calibration file.
+        atomic_write(path, dump_calibration(cal))
         log.info("calibration stored in %s", path)
 
     def check_listen_policy(self) -> None:
@@ -233,10 +335,12 @@ class Runtime:
 
         robot = OnboardMavRobot(self)
         v = self.config.vehicle
+        params = onboard_params(self)
+        params.on_set = self._parameter_set  # kept across restarts
         vehicle = MavlinkVehicle(
             robot,
             self.session,
-            params=onboard_params(self),
+            params=params,
             sysid=m.sysid,
             max_linear_mps=v.max_wheel_speed_mps,
             max_angular_radps=v.measured_max_yaw_rate_radps,
@@ -308,6 +412,10 @@ class Runtime:
                 await asyncio.sleep(0)
                 await asyncio.sleep(0)
                 self.controller.step()
+                if self.planner.route.cursor != self._kept_cursor:
+                    self.save_state()  # a segment reached: the cursor survives a crash
+                if self.session.restart_notice_due(self.wall()):
+                    self.controller.raise_alert(StopReason.RUNTIME_RESTARTED)
                 self._watch_link()
                 if self.rtcm.check_lost():
                     log.warning("RTK corrections lost: none forwarded for %.0f s",
