@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from altar.runtime.state_store import CALIBRATION_FILE, LOGS_DIR
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
 
@@ -154,9 +155,14 @@ def register(sub: Any) -> None:
         "--mavlink-sysid", type=int, default=None, metavar="N", help="MAVLink system id (1)"
     )
     p.add_argument(
+        "--state",
         "--state-dir",
+        dest="state_dir",
         metavar="DIR",
-        help="where the robot keeps state across restarts (the MAVLink signing timestamp)",
+        help="the robot's state directory, kept across crashes and restarts: the route, cursor, "
+        "mission origin, geofence and parameters (state.json), the calibration "
+        "(calibration.toml), the MAVLink signing timestamp and the recordings (logs/). "
+        "Default with --config: the configuration file's folder; otherwise none (nothing kept)",
     )
     p.add_argument(
         "--ntrip",
@@ -173,19 +179,20 @@ def register(sub: Any) -> None:
     )
     rec = p.add_argument_group(
         "flight recorder",
-        "MCAP recordings (docs/recorder.md): on by default with --config, into logs/ in the "
-        "state directory (--state-dir, else the configuration file's), named "
-        "<UTC>Z-<pid>.mcap and rotated",
+        "MCAP recordings (docs/recorder.md): on by default with a state directory (--state, "
+        "or --config's), into its logs/, named <UTC>Z-<pid>.mcap and rotated",
     )
     rec.add_argument("--record", metavar="FILE.mcap", help="record the run into this file")
     rec.add_argument(
-        "--no-record", action="store_true", help="with --config: do not record (default: record)"
+        "--no-record",
+        action="store_true",
+        help="with a state directory: do not record (default: record)",
     )
     rec.add_argument(
         "--record-max-mb",
         type=float,
         metavar="MB",
-        help="start a new file once one holds MB megabytes (default with --config: "
+        help="start a new file once one holds MB megabytes (default with a state directory: "
         f"{DEFAULT_RECORD_MAX_MB:g}; otherwise one file)",
     )
     rec.add_argument(
@@ -193,7 +200,7 @@ def register(sub: Any) -> None:
         type=int,
         metavar="N",
         help="keep the N newest recordings in the directory, delete older ones (default with "
-        f"--config: {DEFAULT_RECORD_KEEP}; otherwise all)",
+        f"a state directory: {DEFAULT_RECORD_KEEP}; otherwise all)",
     )
     rec.add_argument(
         "--foxglove",
@@ -282,6 +289,32 @@ DEFAULT_RECORD_MAX_MB = 100.0
 DEFAULT_RECORD_KEEP = 20
 
 
+def state_directory(args: argparse.Namespace) -> Path | None:
+    """The robot's state directory: --state, else (with --config) the configuration file's
+    folder, else none (nothing is kept). ValueError if it names something else than a folder."""
+    state = getattr(args, "state_dir", None)
+    config = getattr(args, "config", None)
+    if state:
+        d = Path(state)
+        if d.exists() and not d.is_dir():
+            raise ValueError(f"--state {state}: not a directory")
+        return d
+    if config:
+        return Path(config).parent
+    return None
+
+
+def calibration_file(args: argparse.Namespace, configured: Path | None) -> Path | None:
+    """The calibration file: --calibration, else robot.toml's [calibration] file, else
+    calibration.toml in the state directory; None without any (a temporary one is used)."""
+    if getattr(args, "calibration", None):
+        return Path(args.calibration)
+    if configured is not None:
+        return configured
+    state = state_directory(args)
+    return None if state is None else state / CALIBRATION_FILE
+
+
 def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
     """The recorder's options from the flags (None: no recording); ValueError if bad."""
     from altar.recorder.live import check_live_policy, parse_live_address
@@ -302,12 +335,11 @@ def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
             config_text = config_path.read_text(encoding="utf-8")
         except OSError:
             config_text = None  # load_robot_config reports it, naming the file
-        if path is None and not args.no_record:
-            # The robot's state directory: --state-dir, else the configuration's own.
-            state = getattr(args, "state_dir", None)
-            directory = (Path(state) if state else config_path.parent) / "logs"
-            max_mb = DEFAULT_RECORD_MAX_MB if max_mb is None else max_mb
-            keep = DEFAULT_RECORD_KEEP if keep is None else keep
+    state = state_directory(args)
+    if state is not None and path is None and not args.no_record:
+        directory = state / LOGS_DIR  # the recordings live in the robot's state directory
+        max_mb = DEFAULT_RECORD_MAX_MB if max_mb is None else max_mb
+        keep = DEFAULT_RECORD_KEEP if keep is None else keep
     if path is None and directory is None:
         if max_mb is not None or keep is not None:
             raise ValueError("--record-max-mb and --record-keep need a recording (--record FILE)")
@@ -350,6 +382,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         mavlink = mavlink_options(args)
         ntrip = ntrip_options(args)
+        state = state_directory(args)
     except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
@@ -365,7 +398,7 @@ def run(args: argparse.Namespace) -> int:
         listen_host=args.listen[0],
         listen_port=args.listen[1],
         log_path=Path(args.log) if args.log else None,
-        calibration_path=Path(args.calibration) if args.calibration else None,
+        calibration_path=calibration_file(args, None),
         calibrated=args.calibrated,
         preload_route=args.preload_route,
         controller=args.controller,
@@ -382,6 +415,7 @@ def run(args: argparse.Namespace) -> int:
         record=record,
         mavlink=mavlink,
         ntrip=ntrip,
+        state_dir=state,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))

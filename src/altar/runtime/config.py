@@ -165,7 +165,8 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
                 "controller.estimator",
                 f"{estimator!r} is not one of {', '.join(ESTIMATORS)}",
             )
-        cal = _get(t["calibration"], "file", str, "calibration.toml", source + ": calibration")
+        # None: the launcher puts it in the robot's state directory (DIR/calibration.toml).
+        cal = _get(t["calibration"], "file", str, None, source + ": calibration")
         listen = str(_get(t["server"], "listen", str, "127.0.0.1:7310", source + ": server"))
         host, _, port = listen.rpartition(":")
         if not host or not port.isdigit():
@@ -186,7 +187,7 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             failsafe=failsafe,
             vehicle=vehicle,
             antenna_m=(float(antenna[0]), float(antenna[1])),
-            calibration_path=(base_dir / cal),
+            calibration_path=(base_dir / cal) if cal else None,
             listen_host=host,
             listen_port=int(port),
             tls_dir=(base_dir / tls) if tls else None,

@@ -59,6 +59,18 @@ def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) 
     except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
+    try:
+        from altar.cli.robot_cmd import calibration_file, state_directory
+
+        state = state_directory(args)
+        runtime_config = replace(
+            runtime_config,
+            state_dir=state,
+            calibration_path=calibration_file(args, runtime_config.calibration_path),
+        )
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
     config = replace(config, runtime=runtime_config)
     try:
         return asyncio.run(_run(config, record))

@@ -92,6 +92,8 @@ class SimulatedRobotOptions:
     correction_timeout_s: float = 10.0
     #: The flight recorder (altar.recorder): an MCAP file, and/or Foxglove's live view.
     record: RecordOptions | None = None
+    #: The robot's state directory (`--state`): route, cursor, … kept across restarts.
+    state_dir: Path | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -149,6 +151,7 @@ class SimulatedRobot:
             mavlink=options.mavlink,
             ntrip=options.ntrip,
             correction_timeout_s=options.correction_timeout_s,
+            state_dir=options.state_dir,
         )
         self.runtime = Runtime(
             self.config,
