@@ -1,0 +1,20 @@
+"""Kill `altar robot` (SIGKILL) at 5 seeded random moments while its world keeps running in a
+process of its own; every restart keeps the route and cursor, stands in mode 2 with 0x09, and
+resumes from the kept cursor when set to auto (altar.mission.killtest; `make soak` runs 50)."""
+
+from __future__ import annotations
+
+import asyncio
+
+from altar.mission.killtest import run_kill_test
+
+SEED = 16
+
+
+def test_five_kills_at_random_moments_keep_the_mission(tmp_path):
+    moments: list[str] = []
+    report = asyncio.run(run_kill_test(tmp_path, kills=5, seed=SEED, progress=moments.append))
+    assert report.kills == 5 and report.restarts_checked == 5, moments
+    # The seed puts kills both into an upload and into driving (the kept cursor moved).
+    assert report.segments_driven > 0, report
+    assert sum(report.moments.values()) == 5
