@@ -9,9 +9,9 @@ CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src
         src/altar/study/distribution.py src/altar/study/sampler.py src/altar/study/tomlfile.py \
         src/altar/study/summary.py \
         src/altar/mission/session.py src/altar/rtk/rtcm.py src/altar/rtk/fragments.py \
-        src/altar/rtk/age.py
+        src/altar/rtk/age.py src/altar/mission/state.py
 
-.PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
+.PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz soak
 
 # Field work (docs/field.md): the planner is core, its files, pictures and simulator glue shell.
 CORE += src/altar/field
@@ -70,6 +70,12 @@ bench: venv
 fuzz: venv
 	$(BIN)/python -m bench.fuzz
 	$(BIN)/python -m bench.fuzz_mavlink
+
+# Reliability (docs/soak.md): the simulated robot for 2 robot-hours at time-scale 5 under 10 MCC
+# clients, then 50 SIGKILLs at random moments; about 30 min. `make test` runs a 60 s sample and 5
+# kills.
+soak: venv
+	$(BIN)/python -m bench.soak
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .mypy_cache .ruff_cache out

@@ -281,7 +281,9 @@ async def _command(s: _Session, m: _Mission, rng: random.Random, report: KillTes
         g = await s.next_guidance()
         while g.mode != 1:
             g = await s.next_guidance()
-        if g.segment_index != kept_cursor:
+        # From the kept cursor: its segment, or the next when the vehicle stands past the kept
+        # one's change point (the chain advances on its first cycle), never back to the start.
+        if g.segment_index not in (kept_cursor, kept_cursor + 1):
             raise KillTestError(f"auto resumed on segment {g.segment_index}, not {kept_cursor}")
         m.moment = "driving"
         while True:

@@ -205,6 +205,9 @@ class Runtime:
         self.robot.corrections = self.rtcm  # Diagnostics: correction age, flags bit2
         self.ntrip: Any = None  # altar.rtk.ntrip.NtripClient once started
         self.before_control: Callable[[float], None] | None = None
+        #: Told each control cycle, in wall seconds: how late it started against its schedule,
+        #: and how long from its start until its command was out (the soak's figures).
+        self.cycle_observer: Callable[[float, float], None] | None = None
         self.ticks = 0
         self._stop = asyncio.Event()
         #: Writable parameters as last set (kept), and the cursor last written.
@@ -404,6 +407,7 @@ class Runtime:
         next_wall = time.monotonic()
         try:
             while not self._stop.is_set():
+                started = time.monotonic()
                 self.clock.tick()
                 now = self.clock.now()
                 if self.before_control is not None:
@@ -412,6 +416,7 @@ class Runtime:
                 await asyncio.sleep(0)
                 await asyncio.sleep(0)
                 self.controller.step()
+                commanded = time.monotonic()
                 if self.planner.route.cursor != self._kept_cursor:
                     self.save_state()  # a segment reached: the cursor survives a crash
                 if self.session.restart_notice_due(self.wall()):
@@ -422,6 +427,8 @@ class Runtime:
                                 self.config.correction_timeout_s)  # fmt: skip
                     self.controller.raise_alert(StopReason.RTK_CORRECTIONS_LOST)
                 self.ticks += 1
+                if self.cycle_observer is not None:
+                    self.cycle_observer(started - next_wall, commanded - started)
                 next_wall += wall_period
                 delay = next_wall - time.monotonic()
                 if delay < 0:
