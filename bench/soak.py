@@ -110,7 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=KILL_SEED)
     p.add_argument("--no-docs", action="store_true", help="do not rewrite docs/soak.md")
     a = p.parse_args(argv)
-    options = SoakOptions(robot_s=a.robot_hours * 3600.0, time_scale=a.time_scale, clients=a.clients)
+    options = SoakOptions(
+        robot_s=a.robot_hours * 3600.0, time_scale=a.time_scale, clients=a.clients
+    )
 
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)

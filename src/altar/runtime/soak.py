@@ -202,7 +202,9 @@ async def run_soak(
             if report.after_warmup is None and robot.clock.now() >= warmup_s:
                 report.after_warmup = end
                 warm_cycle = n
-            peak = Resources(*(max(a, b) for a, b in zip(_astuple(peak), _astuple(end))))
+            peak = Resources(
+                *(max(a, b) for a, b in zip(_astuple(peak), _astuple(end), strict=True))
+            )
             if progress is not None:
                 progress(
                     f"robot {robot.clock.now():7.0f} s / {options.robot_s:.0f} s, "
