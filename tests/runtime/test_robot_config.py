@@ -19,7 +19,8 @@ def test_example_config_parses():
     r = c.runtime
     assert r.planner.origin == (57.0147, 9.986) and r.antenna_m == (-0.5, 0.3)
     assert r.vehicle.wheel_factor == 1.3 and r.failsafe.rtk_loss == "stop"
-    assert r.calibration_path == EXAMPLE.parent / "calibration.toml"
+    # Not set in the example: the launcher puts it into the state directory (robot_cmd).
+    assert r.calibration_path is None
     assert (r.listen_host, r.listen_port) == ("127.0.0.1", 7310)
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import os
+from pathlib import Path
 
 import pytest
 
@@ -178,3 +179,34 @@ def test_state_is_a_directory(tmp_path, capsys):
     assert main(["robot", "--state", str(f)]) == 2
     assert "not a directory" in capsys.readouterr().err
     assert os.path.exists(f)
+
+
+def test_where_the_state_and_the_calibration_live(tmp_path):
+    from argparse import Namespace
+
+    from altar.cli.robot_cmd import calibration_file, state_directory
+
+    config = tmp_path / "robot.toml"
+    none = Namespace(state_dir=None, config=None, calibration=None)
+    assert state_directory(none) is None and calibration_file(none, None) is None
+    with_config = Namespace(state_dir=None, config=str(config), calibration=None)
+    assert state_directory(with_config) == tmp_path
+    assert calibration_file(with_config, None) == tmp_path / "calibration.toml"
+    state = Namespace(state_dir=str(tmp_path / "s"), config=str(config), calibration=None)
+    assert calibration_file(state, None) == tmp_path / "s" / "calibration.toml"
+    assert calibration_file(state, tmp_path / "cfg.toml") == tmp_path / "cfg.toml"
+    explicit = Namespace(state_dir=str(tmp_path / "s"), config=None, calibration="c.toml")
+    assert calibration_file(explicit, tmp_path / "cfg.toml") == Path("c.toml")
+
+
+def test_a_garbled_signing_state_falls_back(tmp_path):
+    from altar.mavlink.signing import TIMESTAMP_FILE, SigningError, SigningState
+
+    SigningState(100, {(0, 255, 190): 99}).save(tmp_path)
+    SigningState(200, {}).save(tmp_path)
+    (tmp_path / TIMESTAMP_FILE).write_text('{"timest')
+    assert SigningState.load(tmp_path).timestamp == 100
+    previous_path(tmp_path / TIMESTAMP_FILE).unlink()
+    with pytest.raises(SigningError, match=TIMESTAMP_FILE):
+        SigningState.load(tmp_path)
+    assert os.stat(tmp_path / TIMESTAMP_FILE).st_mode & 0o777 == 0o600

@@ -12,7 +12,6 @@ and an old stream only forwards).
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
@@ -83,29 +82,35 @@ class SigningState:
 
     @classmethod
     def load(cls, state_dir: Path | None) -> SigningState:
+        """The kept state, else its previous good copy (logged), else none yet; SigningError
+        naming the file when neither is usable."""
         if state_dir is None:
             return cls(0, {})
-        path = state_dir / TIMESTAMP_FILE
+        from altar.runtime.state_store import load_with_fallback
+
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            loaded = load_with_fallback(state_dir / TIMESTAMP_FILE, cls._parse)
+        except ValueError as e:
+            raise SigningError(f"unreadable signing state: {e}") from None
+        return loaded.value if loaded.value is not None else cls(0, {})
+
+    @classmethod
+    def _parse(cls, text: str) -> SigningState:
+        try:
+            data = json.loads(text)
             streams = {
                 (int(k[0]), int(k[1]), int(k[2])): int(v) for k, v in data.get("streams", [])
             }
             return cls(int(data["timestamp"]), streams)
-        except FileNotFoundError:
-            return cls(0, {})
-        except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-            raise SigningError(f"{path}: unreadable signing state: {e}") from None
+        except (ValueError, KeyError, TypeError, IndexError, AttributeError) as e:
+            raise SigningError(f"not a signing state: {e!r}") from None
 
     def save(self, state_dir: Path | None) -> None:
         if state_dir is None:
             return
-        state_dir.mkdir(parents=True, exist_ok=True)
-        path = state_dir / TIMESTAMP_FILE
-        tmp = path.with_name(path.name + ".tmp")
+        from altar.runtime.state_store import atomic_write
+
         streams = [[list(k), v] for k, v in self.streams.items()]
         data = {"timestamp": self.timestamp, "streams": streams}
-        tmp.write_text(json.dumps(data), encoding="utf-8")
-        with contextlib.suppress(OSError):
-            os.chmod(tmp, 0o600)
-        tmp.replace(path)  # atomic: a crash never leaves half a state file
+        # Atomic and fsynced, the previous copy kept: a crash never leaves half a state file.
+        atomic_write(state_dir / TIMESTAMP_FILE, json.dumps(data), mode=0o600)
