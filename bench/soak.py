@@ -88,6 +88,7 @@ def kill_table(r: KillTestReport, seed: int) -> None:
             ["restarts checked (0x09, mode 2, standing, route, cursor)", r.restarts_checked],
             ["what the kills interrupted", moments_line(r)],
             ["segments driven across the kills", r.segments_driven],
+            ["truncated state: previous copy, 0x09; no copy: exit 2", r.garbled_checked],
             ["start to MCC port open, median (wall s)", median(r.start_s)],
             ["start to MCC port open, max (wall s)", max(r.start_s)],
         ],

@@ -18,3 +18,5 @@ def test_five_kills_at_random_moments_keep_the_mission(tmp_path):
     # The seed puts kills both into an upload and into driving (the kept cursor moved).
     assert report.segments_driven > 0, report
     assert sum(report.moments.values()) == 5
+    # Then a truncated state file: the previous good copy, 0x09, a log line; none: exit 2.
+    assert report.garbled_checked

@@ -107,6 +107,8 @@ class KillTestReport:
     #: Kept route lengths and cursors seen after each restart.
     kept: list[tuple[int, int]] = field(default_factory=list)
     segments_driven: int = 0
+    #: A truncated state file came back from its previous copy; with none, exit 2.
+    garbled_checked: bool = False
 
 
 @dataclass(slots=True)
@@ -126,8 +128,9 @@ class _Robot:
         self.proc: asyncio.subprocess.Process | None = None
         self.port = 0
 
-    async def start(self) -> float:
+    async def start(self, log: Path | None = None) -> float:
         t0 = time.monotonic()
+        err = open(log, "wb") if log is not None else None  # noqa: SIM115 (the child holds it)
         self.proc = await asyncio.create_subprocess_exec(
             sys.executable,
             "-m",
@@ -139,9 +142,11 @@ class _Robot:
             str(self.state),
             "--no-record",
             stdout=asyncio.subprocess.PIPE,
-            stderr=asyncio.subprocess.DEVNULL,
+            stderr=err if err is not None else asyncio.subprocess.DEVNULL,
             start_new_session=True,
         )
+        if err is not None:
+            err.close()
         assert self.proc.stdout is not None
         deadline = t0 + START_TIMEOUT_S
         while True:
@@ -361,6 +366,8 @@ async def run_kill_test(
                     await c.close()
         if await robot.stop() != 0:
             raise KillTestError("the last robot did not stop cleanly on SIGTERM")
+        await _bad_state_file(robot, route, workdir)
+        report.garbled_checked = True
     finally:
         robot.kill()
         await robot.wait()
@@ -372,6 +379,51 @@ async def run_kill_test(
             os.killpg(world.pid, signal.SIGKILL)
             await world.wait()
     return report
+
+
+async def _bad_state_file(robot: _Robot, route: list[tuple[float, float]], workdir: Path) -> None:
+    """A truncated state.json: the robot starts from the previous good copy, with 0x09 and a log
+    line saying so; with no good copy it exits 2 naming the file."""
+    path = robot.state / "state.json"
+    text = path.read_text(encoding="utf-8")
+    path.write_text(text[: len(text) // 2], encoding="utf-8")
+    log = workdir / "garbled.log"
+    await robot.start(log)
+    errors: list[int] = []
+    c = await MccClient.connect(
+        "127.0.0.1", robot.port, keepalive_s=None, on_system_error=errors.append
+    )
+    try:
+        mode = await c.get_mode()
+        kept = list((await c.get_waypoints()).points)
+    finally:
+        await c.close()
+    if await robot.stop() != 0:
+        raise KillTestError("the robot on the previous copy did not stop cleanly")
+    said = log.read_text(encoding="utf-8", errors="replace")
+    if errors[:1] != [RESTART_CODE] or mode != 2 or kept != route[: len(kept)]:
+        raise KillTestError(f"truncated state: errors {errors}, mode {mode}, {len(kept)} kept")
+    if "previous good copy" not in said:
+        raise KillTestError(f"truncated state: no log line about the previous copy: {said!r}")
+    # Neither copy good: exit 2, one line naming the file.
+    path.write_text("{", encoding="utf-8")
+    path.with_name(path.name + ".prev").write_text("", encoding="utf-8")
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable,
+        "-m",
+        "altar",
+        "robot",
+        "--config",
+        str(robot.config),
+        "--state",
+        str(robot.state),
+        stdout=asyncio.subprocess.DEVNULL,
+        stderr=asyncio.subprocess.PIPE,
+    )
+    _, err = await asyncio.wait_for(proc.communicate(), START_TIMEOUT_S)
+    lines = err.decode(errors="replace").strip().splitlines()
+    if proc.returncode != 2 or len(lines) != 1 or str(path) not in lines[0]:
+        raise KillTestError(f"no good copy: exit {proc.returncode}, said {lines}")
 
 
 def moments_line(report: KillTestReport) -> str:

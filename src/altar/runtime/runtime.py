@@ -154,6 +154,8 @@ class Runtime:
     ) -> None:
         #: The kept state (None: no state directory, or nothing kept yet).
         self.state_store: StateStore | None = None
+        #: True when this start came back from kept state (the restart notice is out).
+        self.restored = False
         kept: Loaded[RobotState] = Loaded(None)
         if config.state_dir is not None:
             self.state_store = StateStore(config.state_dir)
@@ -238,6 +240,7 @@ class Runtime:
         else:
             log.warning("restarted: standing in mode 2 until an MCC commands (system error 0x09)")
         self.session.announce_restart()
+        self.restored = True
 
     def _apply_parameters(self, params: tuple[tuple[str, float], ...]) -> None:
         if not params:

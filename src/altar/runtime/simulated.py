@@ -279,7 +279,9 @@ class SimulatedRobot:
         await self.gps_driver.start()
         await self.compass_driver.start()
         await self.base_driver.start()
-        if o.preload_route:
+        if o.preload_route and self.runtime.restored and len(self.runtime.planner.route):
+            log.warning("--preload-route: not loaded, the kept route applies")
+        elif o.preload_route:
             frame = self.world.frame
             planner = self.runtime.planner
             for x, y in o.scenario.waypoints:
