@@ -243,7 +243,9 @@ async def _check_restart(s: _Session, m: _Mission, kill: int, report: KillTestRe
     if mode != 2:
         raise fail(f"mode {mode}, not 2")
     kept = list((await s.c.get_waypoints()).points)
-    if kept != s.route[: len(kept)] or len(kept) < m.acked:
+    # A Clear sent but not answered may or may not have been applied.
+    floor = 0 if m.clear_in_flight else m.acked
+    if kept != s.route[: len(kept)] or len(kept) < floor:
         raise fail(f"kept {len(kept)} waypoints, {m.acked} acknowledged (or not a prefix)")
     g = await s.next_guidance()
     cursor = 0 if g.segment_index == NO_SEGMENT else g.segment_index
