@@ -154,10 +154,11 @@ async def run_soak(
             scenario=scenario, time_scale=options.time_scale, listen_port=0, calibrated=True
         )
     )
-    # Every cycle's lateness and run time, in arrays allocated before the warm-up.
+    # Every cycle's lateness and run time, in arrays allocated and written before the warm-up
+    # (np.zeros maps its pages lazily: they would be counted as growth as they fill).
     capacity = int(options.robot_s / 0.05 * 1.2) + 1000
-    lateness = np.zeros(capacity)
-    run_time = np.zeros(capacity)
+    lateness = np.full(capacity, np.nan)
+    run_time = np.full(capacity, np.nan)
     n = 0
     warm_cycle = 0
 
