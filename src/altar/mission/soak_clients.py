@@ -70,17 +70,27 @@ async def _upload(c: MccClient, route: list[tuple[float, float]]) -> None:
 
 async def _command(c: MccClient, route: list[tuple[float, float]], counts: Counts) -> None:
     await _upload(c, route)
+    # Statuses queued before a command took effect still show the old state: act on each
+    # event once, until a status in auto shows it is over.
+    acted = False
     async for item in c.statuses():
         counts.statuses += 1
         g = item.status
         if not isinstance(g, GuidanceStatus):
             continue
-        if g.mode == 1 and g.segment_index == NO_SEGMENT:
+        finished = g.mode == 1 and g.segment_index == NO_SEGMENT
+        stopped = g.mode == 2 and bool(g.flags & GuidanceFlag.SAFETY_STOP)
+        if acted:
+            acted = finished or (g.mode != 1)
+            continue
+        if finished:
             counts.route_loops += 1  # finished: the route again, Clear + resend
             await _upload(c, route)
-        elif g.mode == 2 and g.flags & GuidanceFlag.SAFETY_STOP:
+            acted = True
+        elif stopped:
             counts.resumed_after_stop += 1  # a fault stopped it: auto resumes at the cursor
             await c.set_mode(1)
+            acted = True
 
 
 async def _reconnecting(port: int, hz: float, counts: Counts, period_s: float) -> None:
