@@ -14,7 +14,7 @@ def test_sixty_seconds_under_load_leak_nothing():
     r = asyncio.run(run_soak(options))
     assert r.before is not None and r.after is not None and r.peak is not None
     assert r.leaked["fds"] == 0 and r.leaked["sockets"] == 0, (r.before, r.after)
-    assert r.leaked["tasks"] <= 0, (r.before, r.after)
+    assert r.leaked["tasks"] == 0, (r.before, r.after)
     # While connected: one socket per client (and one more while one reconnects), no more.
     assert r.peak.sockets <= r.before.sockets + options.clients + 1
     assert r.memory_growth <= 0.05, r.memory_growth

@@ -18,7 +18,7 @@ import signal
 import sys
 from dataclasses import asdict, dataclass, field
 
-from altar.client import ConnectionLost, MccClient
+from altar.client import CommandRefused, ConnectionLost, MccClient
 from altar.protocol import GuidanceFlag, GuidanceStatus, SensorId
 from altar.protocol.codes import NO_SEGMENT
 
@@ -88,8 +88,11 @@ async def _command(c: MccClient, route: list[tuple[float, float]], counts: Count
             await _upload(c, route)
             acted = True
         elif stopped:
-            counts.resumed_after_stop += 1  # a fault stopped it: auto resumes at the cursor
-            await c.set_mode(1)
+            try:
+                await c.set_mode(1)  # a fault stopped it: auto resumes at the cursor
+            except CommandRefused:
+                continue  # not yet (e.g. no RTK fixed): again at the next Guidance
+            counts.resumed_after_stop += 1
             acted = True
 
 

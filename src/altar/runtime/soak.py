@@ -91,7 +91,13 @@ class SoakReport:
         return {"tasks": a.tasks - b.tasks, "fds": a.fds - b.fds, "sockets": a.sockets - b.sockets}
 
 
-def resources() -> Resources:
+async def resources() -> Resources:
+    """Tasks, fds, sockets and RSS now. Tasks: the fewest over a few looks 5 ms apart, since the
+    control loop's sleep (`wait_for`) is a task only while it waits."""
+    tasks = len(asyncio.all_tasks())
+    for _ in range(5):
+        await asyncio.sleep(0.005)
+        tasks = min(tasks, len(asyncio.all_tasks()))
     fds = os.listdir("/proc/self/fd")
     sockets = 0
     for fd in fds:
@@ -100,7 +106,7 @@ def resources() -> Resources:
                 sockets += 1
     with open("/proc/self/statm", encoding="ascii") as f:
         rss = int(f.read().split()[1]) * PAGE_BYTES
-    return Resources(len(asyncio.all_tasks()), len(fds), sockets, rss)
+    return Resources(tasks, len(fds), sockets, rss)
 
 
 def soak_route() -> list[tuple[float, float]]:
@@ -172,7 +178,7 @@ async def run_soak(
     await robot.start()
     try:
         robot.runtime.cycle_observer = observe
-        report.before = resources()
+        report.before = await resources()
         route = [robot.world.frame.to_latlon(x, y) for x, y in soak_route()]
         clients = await asyncio.create_subprocess_exec(
             sys.executable,
@@ -199,7 +205,7 @@ async def run_soak(
             await asyncio.sleep(options.sample_wall_s)
             if clients.returncode is not None:
                 raise RuntimeError(f"the MCC clients exited ({clients.returncode})")
-            end = resources()
+            end = await resources()
             if report.after_warmup is None and robot.clock.now() >= warmup_s:
                 report.after_warmup = end
                 warm_cycle = n
@@ -226,7 +232,7 @@ async def run_soak(
         while server is not None and server.client_count and time.monotonic() < deadline:
             await asyncio.sleep(0.1)
         await asyncio.sleep(1.0)  # let closed transports finish
-        report.after = resources()
+        report.after = await resources()
         c = robot.runtime.controller
         report.cycles, report.overruns = c.cycles, c.overruns
     finally:
