@@ -9,7 +9,6 @@ runs the controller.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import time
 from collections.abc import Callable
@@ -438,7 +437,8 @@ class Runtime:
                     self.controller.overruns += 1
                     next_wall = time.monotonic()
                     delay = 0
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._stop.wait(), timeout=delay)
+                # A plain sleep: wait_for on the stop event would make a task and a timer
+                # every cycle; a stop is seen at the next cycle, one period later at most.
+                await asyncio.sleep(delay)
         finally:
             self.controller.abort()
