@@ -14,6 +14,7 @@ import contextlib
 import io
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from altar.mission.killtest import KillTestReport, median, moments_line, run_kill_test
@@ -21,7 +22,6 @@ from altar.runtime.soak import SoakOptions, SoakReport, run_soak
 from bench.table import print_table
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "soak.md"
-BEGIN, END = "<!-- soak tables: bench/soak.py writes below -->", "<!-- end of soak tables -->"
 KILL_SEED = 16
 
 
@@ -95,11 +95,20 @@ def kill_table(r: KillTestReport, seed: int) -> None:
     )
 
 
-def write_doc(text: str) -> None:
+def write_doc(block: str, text: str) -> None:
+    """Replace the tables between the block's markers in docs/soak.md."""
+    begin, end = f"<!-- {block} tables: bench/soak.py writes below -->", f"<!-- end of {block} -->"
     doc = DOC.read_text(encoding="utf-8")
-    head, _, rest = doc.partition(BEGIN)
-    _, _, tail = rest.partition(END)
-    DOC.write_text(f"{head}{BEGIN}\n```\n{text}```\n{END}{tail}", encoding="utf-8")
+    head, _, rest = doc.partition(begin)
+    _, _, tail = rest.partition(end)
+    DOC.write_text(f"{head}{begin}\n```\n{text}```\n{end}{tail}", encoding="utf-8")
+
+
+def _captured(fn: Callable[[], None]) -> str:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        fn()
+    return out.getvalue()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--clients", type=int, default=10)
     p.add_argument("--kills", type=int, default=50)
     p.add_argument("--seed", type=int, default=KILL_SEED)
+    p.add_argument("--only", choices=("soak", "kills"), help="run one of the two")
     p.add_argument("--no-docs", action="store_true", help="do not rewrite docs/soak.md")
     a = p.parse_args(argv)
     options = SoakOptions(
@@ -118,18 +128,21 @@ def main(argv: list[str] | None = None) -> int:
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    soak = asyncio.run(run_soak(options, progress))
-    with tempfile.TemporaryDirectory(prefix="altar-kill-") as d:
-        kills = asyncio.run(run_kill_test(Path(d), a.kills, a.seed, progress))
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        soak_tables(soak)
-        print()
-        kill_table(kills, a.seed)
-    print(out.getvalue(), end="")
-    if not a.no_docs:
-        write_doc(out.getvalue())
-    ok = soak.memory_growth <= 0.05 and not any(v > 0 for v in soak.leaked.values())
+    ok = True
+    if a.only != "kills":
+        soak = asyncio.run(run_soak(options, progress))
+        text = _captured(lambda: soak_tables(soak))
+        print(text)
+        if not a.no_docs:
+            write_doc("soak", text)
+        ok = soak.memory_growth <= 0.05 and not any(v != 0 for v in soak.leaked.values())
+    if a.only != "soak":
+        with tempfile.TemporaryDirectory(prefix="altar-kill-") as d:
+            kills = asyncio.run(run_kill_test(Path(d), a.kills, a.seed, progress))
+        text = _captured(lambda: kill_table(kills, a.seed))
+        print(text, end="")
+        if not a.no_docs:
+            write_doc("kill", text)
     return 0 if ok else 1
 
 
