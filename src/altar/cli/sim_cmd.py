@@ -232,6 +232,9 @@ def _report(
             f" crop trodden {f['crop_trodden_m2']:.2f} m²"
         )
     for s in m["segments"]:
+        if s.get("skipped"):
+            print(f"    segment {s['segment']}: passed over (no sample in it: too short)")
+            continue
         state = f"acquired after {s['acquire_m']:.2f} m" if s["acquired"] else "NOT acquired"
         print(
             f"    segment {s['segment']}: {state}, max {_mm(s['max_xte_m'])},"

@@ -101,6 +101,8 @@ class FusionParams:
     #: a few fixes instead of the random walk's tens of seconds.
     skid_change_nis: float = 4.0
     skid_change_sigma: float = 0.15
+    #: ... and so do this many compass refusals in a row while turning (0.3 s at 20 Hz).
+    skid_change_compass_rejects: int = 6
     #: The lever arm counts as learnt once both axes' 1-sigma are below this (m).
     lever_arm_learnt_sigma_m: float = 0.005
     #: GPS latency prior: the middle of what a serial RTK receiver shows (0–0.1 s), ± half of it.
@@ -116,7 +118,10 @@ class FusionParams:
     #: in tight turns, where the heading must follow the compass and GPS course quickly.
     yaw_rate_noise_fraction: float = 0.05
     bias_walk: float = math.radians(0.02)
-    yaw_scale_walk: float = 0.01
+    #: The skid changes with the ground, and on a straight it cannot be seen (no yaw rate to
+    #: scale): its spread must grow there, or a skid learnt in mud stays confidently wrong on
+    #: the straight after it and the law, dividing by it, oscillates (±0.25 m in study draws).
+    yaw_scale_walk: float = 0.03
     speed_scale_walk: float = 0.002
     #: Random walks of the lever arm (m/√s) and the latency (s/√s): nearly constants.
     antenna_walk: float = 0.0002
@@ -508,6 +513,18 @@ class FusionEstimator:
         sigma = p.compass_sigma_rad * (5.0 if forced else 1.0)
         R = np.array([[sigma * sigma]])
         accepted, _ = self._update(innov, H, R, math.inf if forced else p.compass_gate)
+        if (
+            not accepted
+            and abs(st.omega_odo_radps) >= p.lever_arm_min_yaw_rate_radps
+            and self._compass_rejects + 1 >= p.skid_change_compass_rejects
+        ):
+            # Refused this long in a turn: the ground changed (into or out of mud) and the
+            # heading, predicted with the old skid, ran off. Re-open the skid and the heading
+            # so the compass is taken back before the heading failsafe trips (0.5 s); a degauss
+            # spike is shorter than this, and a stuck compass going straight still stops.
+            self._P[IS, IS] = max(self._P[IS, IS], p.skid_change_sigma**2)
+            self._P[ITH, ITH] += float(innov[0]) ** 2 / 4.0
+            accepted, _ = self._update(innov, H, R, p.compass_gate)
         self.last_compass = (float(innov[0]), accepted and not forced)
         self.monitor.on_compass(
             m.t_s, float(self._x[IK]) * st.v_odo_mps, refused=not (accepted and not forced)

@@ -141,6 +141,9 @@ class PrecisionGuidance:
         self._replanned_t = -math.inf
         #: A re-plan in the turn onto the next segment joins that segment after the hand-over.
         self._join_next = False
+        #: The vehicle has been on this segment's line, heading along it (what the metrics
+        #: call acquired): a re-plan from here must not count on a fresh start.
+        self._joined = False
 
     # --- planning -----------------------------------------------------------------------------
     def _plan_out(
@@ -217,6 +220,7 @@ class PrecisionGuidance:
             route.speed_scale,
             self.params.limits,
             self.params.join,
+            self._joined,
         )
         if self._join is not None and self._corner_out is not None:
             co = self._corner_out.start
@@ -255,6 +259,7 @@ class PrecisionGuidance:
             and not self._join_next
         )
         self._join_next = False
+        self._joined = False
         on_out = carried and self._on_out()
         s = self._s
         self._corner_in = self._corner_out if carried else None
@@ -387,6 +392,12 @@ class PrecisionGuidance:
         self._t_prev = t_s
         x, y, th = estimate.x_m, estimate.y_m, estimate.heading_rad
         v_now = max(0.0, estimate.v_mps)
+        if not self._joined:
+            self._joined = (
+                abs(seg.cross_track_m(x, y)) <= p.join.acquire_m
+                and math.cos(th - seg.direction_rad) > 0.0
+                and v_now > 0.05
+            )
         pt, e = self._locate(x, y)
         off = abs(e) > p.replan_offset_m
         if self._on_out():

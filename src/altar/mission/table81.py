@@ -123,7 +123,7 @@ def _unacquired(m: dict[str, object]) -> str:
     missed = [
         str(s["segment"] + 1)
         for s in (segs if isinstance(segs, list) else [])
-        if isinstance(s, dict) and not s.get("acquired")
+        if isinstance(s, dict) and not s.get("acquired") and not s.get("skipped")
     ]
     return (
         f" (segment {', '.join(missed)} never within 55 mm: all its samples count)"

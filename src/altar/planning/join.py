@@ -26,29 +26,25 @@ from altar.planning.corner import Corner, CornerLimits, curvature_limit, turn_sh
 
 Point = tuple[float, float]
 
-#: Intercept angles tried (deg), both senses; fine near zero so small offsets join gently.
-_INTERCEPTS_DEG = (
-    1.0,
-    2.0,
-    3.5,
-    5.0,
-    7.5,
-    10.0,
-    14.0,
-    19.0,
-    25.0,
-    32.0,
-    40.0,
-    50.0,
-    60.0,
-    72.0,
-    85.0,
-)
+#: Intercept headings tried, relative to the line (deg), both senses: fine near zero so small
+#: offsets join gently; beyond 90° the straight runs away from the line first, which is how a
+#: hairpin between two close lines fits (a bulb turn: out, then round onto the line).
+_INTERCEPTS_DEG: tuple[float, ...] = (1.0, 2.0, 3.5, 5.0, 7.5, 10.0, 14.0, 19.0, 25.0, 32.0)
+_INTERCEPTS_DEG += (40.0, 50.0, 60.0, 72.0, 85.0, 100.0, 115.0, 130.0, 145.0, 160.0, 172.0)
+_INTERCEPTS_RAD = tuple(sg * math.radians(d) for d in _INTERCEPTS_DEG for sg in (1.0, -1.0))
+
+#: A turn's samples in the line frame: along, lateral, heading, and its length.
+_Samples = tuple[list[float], list[float], list[float], float]
 
 
-#: A crossing counts as joining (the metrics' acquisition) when the heading is within 90° of the
-#: line's; planned crossings keep 5° clear of that, as the executed path is never exact.
-_ALONG_COS = -math.sin(math.radians(5.0))
+def _both_ways(turn: float) -> tuple[float, ...]:
+    """A heading change the short way and the long way round (a loop), loops below 355°."""
+    other = turn - math.copysign(2.0 * math.pi, turn) if turn != 0.0 else 0.0
+    return (turn,) if abs(other) > 1.97 * math.pi or other == turn else (turn, other)
+
+
+#: Excursions are compared to this resolution (m); within it the quicker path wins.
+_EXCURSION_STEP_M = 0.01
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +62,16 @@ class JoinParams:
     #: Once the path comes this close to the line heading along it, it must stay this close
     #: (m): inside the r.1 band with a margin for tracking.
     band_m: float = 0.03
+    #: The path counts as on the line (acquired, as the metrics' 55 mm do) from this close (m):
+    #: a start within it facing across has joined already, and every excursion counts.
+    acquire_m: float = 0.07
+    #: From this far along past joining, the path must be inside the band (m): the metrics
+    #: score the row as settled 2 m on, and the executed path needs room to converge.
+    settle_m: float = 1.5
+    #: A crossing counts as joining (the metrics' acquisition) when the heading is within 90°
+    #: of the line's; a planned crossing keeps this clear of that (rad), because the executed
+    #: path is never the planned one (an unlearnt skid turns wider and crosses later, flatter).
+    crossing_margin_rad: float = math.radians(20.0)
     #: Deceleration planned on the lead-in (m/s²).
     decel_mps2: float = 2.0
     #: Sampling step (m).
@@ -80,9 +86,7 @@ class _Candidate:
     turn2: float
 
 
-def _turn_samples(
-    turn: float, kappa: float, clothoid: float, heading: float
-) -> tuple[list[float], list[float], list[float], float] | None:
+def _turn_samples(turn: float, kappa: float, clothoid: float, heading: float) -> _Samples | None:
     """A turn started at the origin with `heading`, in the line's frame: along and lateral
     offsets and headings of its samples, and its length."""
     if abs(turn) < 1e-9:
@@ -102,16 +106,46 @@ def _rot(dx: float, dy: float, h: float) -> tuple[float, float]:
     return c * dx - s * dy, s * dx + c * dy
 
 
-def _excursion(ws: list[float], hs: list[float], band_m: float) -> float:
-    """How far the path leaves the band after it first enters it heading along the line: what
-    the metrics count as overshoot once the segment is acquired (m, 0 = none)."""
+def _excursion(
+    us: list[float],
+    ws: list[float],
+    hs: list[float],
+    p: JoinParams,
+    joined: bool = False,
+) -> float:
+    """How far the path leaves the band once it has joined the line (m, 0 = none), as the
+    metrics score it: joined at the first sample within `acquire_m` heading along the line
+    (or a crossing between two samples: steep paths step over the band); from there every
+    excursion to the far side beyond the band is an overshoot, and after `settle_m` of travel
+    any excursion beyond the band counts (the settled row; counted in distance travelled, not
+    along the line, so a loop after joining is no way round it). `joined`: the vehicle has
+    been on the line already (pushed off it, or a corner ran wide), so the clock runs from the
+    start."""
+    along_cos = -math.sin(p.crossing_margin_rad)
     worst = 0.0
-    inside = False
-    for w, h in zip(ws, hs, strict=True):
-        if not inside:
-            inside = abs(w) <= band_m and math.cos(h) > _ALONG_COS
-        if inside:
-            worst = max(worst, abs(w) - band_m)
+    side = 0.0
+    travelled: float | None = 0.0 if joined else None
+    prev_u, prev_w = us[0], ws[0]
+    for u, w, h in zip(us, ws, hs, strict=True):
+        if travelled is None:
+            met = abs(w) <= p.acquire_m or prev_w * w < 0.0
+            if met and math.cos(h) > along_cos:
+                travelled = 0.0
+                before = prev_w if abs(prev_w) > p.acquire_m else w
+                side = math.copysign(1.0, before) if before != 0.0 else 0.0
+        else:
+            step = math.hypot(u - prev_u, w - prev_w)
+            if travelled < p.settle_m <= travelled + step:
+                # The straight between the turns is one step: where it passes settle_m.
+                w_at = prev_w + (w - prev_w) * (p.settle_m - travelled) / step
+                worst = max(worst, abs(w_at) - p.band_m)
+            travelled += step
+        if travelled is not None:
+            if side != 0.0:
+                worst = max(worst, -side * w - p.band_m)
+            if travelled >= p.settle_m:
+                worst = max(worst, abs(w) - p.band_m)
+        prev_u, prev_w = u, w
     return worst
 
 
@@ -122,49 +156,66 @@ def _search(
     kappa: float,
     clothoid: float,
     max_end_m: float,
-    band_m: float,
-) -> tuple[tuple[int, int, float], _Candidate] | None:
+    p: JoinParams,
+    joined: bool = False,
+) -> tuple[tuple[int, int, float, float], _Candidate] | None:
     """The best joining path (rank key, candidate) in the line frame (start at along 0,
-    lateral w0, heading phi0
-    relative to the line, then lead_m straight), ranked: joins before max_end_m, never leaves
-    the band once it has entered it heading along the line (no overshoot), then shortest.
-    None when no candidate joins at all."""
+    lateral w0, heading phi0 relative to the line, then lead_m straight), ranked: joins
+    before max_end_m, no excursion once joined (`_excursion`), then the least excursion (to
+    the centimetre), then shortest. None when no candidate joins at all."""
     n_lead = max(1, math.ceil(lead_m / 0.05))
     lead_w = [w0 + lead_m * math.sin(phi0) * i / n_lead for i in range(n_lead + 1)]
     lead_h = [phi0] * (n_lead + 1)
+    lead_u = [lead_m * math.cos(phi0) * i / n_lead for i in range(n_lead + 1)]
     w_l = lead_w[-1]
-    u_l = lead_m * math.cos(phi0)
-    ranked: list[tuple[tuple[int, int, float], _Candidate]] = []
-    for deg in _INTERCEPTS_DEG:
-        for sign in (1.0, -1.0):
-            phi_i = sign * math.radians(deg)
-            base = math.atan2(math.sin(phi_i - phi0), math.cos(phi_i - phi0))
-            for turn1 in (base, base - math.copysign(2.0 * math.pi, base)):
-                if abs(turn1) > 1.97 * math.pi:
+    u_l = lead_u[-1]
+    ranked: list[tuple[tuple[int, int, float, float], _Candidate]] = []
+    shapes: dict[tuple[float, float], _Samples | None] = {}
+
+    def shape(turn: float, heading: float) -> _Samples | None:
+        key = (turn, heading)
+        if key not in shapes:
+            shapes[key] = _turn_samples(turn, kappa, clothoid, heading)
+        return shapes[key]
+
+    for phi_i in _INTERCEPTS_RAD:
+        sin_i = math.sin(phi_i)
+        base1 = math.atan2(math.sin(phi_i - phi0), math.cos(phi_i - phi0))
+        for turn1 in _both_ways(base1):
+            t1 = shape(turn1, phi0)
+            if t1 is None:
+                continue
+            w1 = w_l + t1[1][-1]
+            for turn2 in _both_ways(-phi_i):
+                t2 = shape(turn2, phi_i)
+                if t2 is None:
                     continue
-                t1 = _turn_samples(turn1, kappa, clothoid, phi0)
-                t2 = _turn_samples(-phi_i, kappa, clothoid, phi_i)
-                if t1 is None or t2 is None:
-                    continue
-                w1 = w_l + t1[1][-1]
-                # The straight must run towards the line from the side the vehicle is on.
-                if w1 * phi_i > 0.0 or abs(w1) < 1e-9:
-                    continue
-                d = -(w1 + t2[1][-1]) / math.sin(phi_i)
+                # The straight between the turns closes the remaining offset.
+                d = -(w1 + t2[1][-1]) / sin_i
                 if d < 0.0:
                     continue
-                w2 = w1 + d * math.sin(phi_i)
+                w2 = w1 + d * sin_i
+                u2 = u_l + t1[0][-1] + d * math.cos(phi_i)
+                us = [*lead_u, *(u_l + u for u in t1[0]), *(u2 + u for u in t2[0])]
                 ws = [*lead_w, *(w_l + w for w in t1[1]), *(w2 + w for w in t2[1])]
                 hs = [*lead_h, *t1[2], *t2[2]]
-                bad = _excursion(ws, hs, band_m)
-                end = u_l + t1[0][-1] + d * math.cos(phi_i) + t2[0][-1]
-                cand = _Candidate(lead_m + t1[3] + d + t2[3], turn1, d, -phi_i)
+                bad = _excursion(us, ws, hs, p, joined)
+                end = u2 + t2[0][-1]
+                cand = _Candidate(lead_m + t1[3] + d + t2[3], turn1, d, turn2)
                 late = 0 if end <= max_end_m else 1
-                key = (late, 1 if bad > 0.0 else 0, bad if bad > 0.0 else cand.length_m)
+                # Excursions equal to the centimetre tie (a start on the line facing across
+                # makes every path cross it alike): then the shortest wins, not the shallowest
+                # intercept, which would creep back to the line over metres.
+                key = (late, 1 if bad > 0.0 else 0, _quantise(bad), cand.length_m)
                 ranked.append((key, cand))
     if not ranked:
         return None
     return min(ranked, key=lambda rc: rc[0])
+
+
+def _quantise(excursion_m: float) -> float:
+    """An excursion rounded up to the centimetre, so near-equal ones rank by length."""
+    return math.ceil(excursion_m / _EXCURSION_STEP_M) * _EXCURSION_STEP_M
 
 
 def _lead_m(v_mps: float, v_j: float, p: JoinParams) -> float:
@@ -189,9 +240,11 @@ def plan_join(
     speed_scale: float,
     limits: CornerLimits,
     p: JoinParams,
+    joined: bool = False,
 ) -> Corner | None:
     """A drivable path from the pose onto the line (through line_start at line_heading_rad),
     joining it at most max_end_m along it from the pose's projection where possible.
+    `joined`: the vehicle has been on this line already (every excursion from here counts).
 
     Returned as a sampled Corner whose `corner` is the joining point on the line and whose
     `speed_mps` is the join speed. None when the pose is already on the line.
@@ -213,7 +266,7 @@ def plan_join(
     speeds = [v_top * f for f in p.speed_fractions if v_top * f >= v_least] or [v_least]
     if min(speeds) < v_mps <= v_top:
         speeds.append(v_mps)
-    best: tuple[tuple[int, int, float], _Candidate, float, float, float] | None = None
+    best: tuple[tuple[int, int, float, float], _Candidate, float, float, float] | None = None
     for v_j in speeds:
         k_lim = curvature_limit(v_j, yaw_scale, speed_scale, limits)
         if not k_lim > 0.25:
@@ -221,12 +274,11 @@ def plan_join(
         kappa = k_lim * p.curvature_fraction
         clothoid = max(0.05, v_j * v_j * kappa / (yaw_scale * limits.max_yaw_accel_radps2))
         lead = _lead_m(v_mps, v_j, p)
-        found = _search(w0, phi0, lead, kappa, clothoid, max_end_m, p.band_m)
+        found = _search(w0, phi0, lead, kappa, clothoid, max_end_m, p, joined)
         if found is None:
             continue
-        key = found[0]
-        if key[1] == 0:
-            key = (key[0], key[1], found[1].length_m / v_j)
+        late, bad, excursion, length = found[0]
+        key = (late, bad, excursion, length / v_j)
         if best is None or key < best[0]:
             best = (key, found[1], v_j, kappa, clothoid)
     if best is None:

@@ -194,6 +194,17 @@ def score(
     return out
 
 
+#: A segment entry's figures (null in a skipped segment's).
+_SEGMENT_FIGURES = (
+    "max_xte_m",
+    "rms_xte_m",
+    "max_overshoot_m",
+    "acquire_m",
+    "settled_max_xte_m",
+    "settled_rms_xte_m",
+)
+
+
 def score_scenario(tr: Trajectory, scenario: Scenario, safety_stop: bool | None = None) -> Scoring:
     """`score` with the route, duration limit, origin and start segment of a scenario."""
     return score(
@@ -306,6 +317,20 @@ def _metrics(
     for k, s in stats.items():
         acquired = s.acquired_at is not None
         acquire_m = max(0.0, s.acquired_s - s.first_s) if acquired else None
+        # Passed over by the membership rule (a short leg between two sharp turns: on entry
+        # it is already within its own change distance), so no sample is in it whatever the
+        # vehicle did. Not scorable, so not a failure either (docs/simulation.md).
+        skipped = not s.entered and k < final_seg
+        if skipped:
+            segments.append(
+                {
+                    "segment": k,
+                    "acquired": None,
+                    "skipped": True,
+                    **dict.fromkeys(_SEGMENT_FIGURES),
+                }
+            )
+            continue
         if acquired:
             any_scored = True
             max_xte = max(max_xte, s.max_scored)

@@ -54,7 +54,9 @@ def verdict(m: Mapping[str, Any]) -> Verdict:
     return Verdict(
         not_reached=not reached,
         limit_cycle=reached and settled is not None and settled > LIMIT_CYCLE_M,
-        not_acquired=any(not s.get("acquired") for s in m.get("segments", [])),
+        not_acquired=any(
+            not s.get("acquired") and not s.get("skipped") for s in m.get("segments", [])
+        ),
         reversal=(m.get("wheel_reversals") or 0) >= 1,
         failsafe_stop=bool(m.get("safety_stop")),
     )
