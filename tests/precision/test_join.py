@@ -145,3 +145,39 @@ def test_resume_mid_route_joins_the_cursor_segment() -> None:
     # It never went back to the first segment's line and ends at the last waypoint.
     assert min(tr.y[i] for i in range(len(tr))) > 1.0
     assert math.hypot(tr.x[-1], tr.y[-1] - 20.0) < R1_M
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    leg_m=st.floats(6.0, 9.0),
+    turn_deg=st.floats(150.0, 172.0),
+    left=st.booleans(),
+    speed_scale=st.sampled_from([1.0, 0.8, 0.5]),
+)
+def test_hairpins_between_close_lines_are_joined(
+    leg_m: float, turn_deg: float, left: bool, speed_scale: float
+) -> None:
+    """Hairpins between short legs (a zigzag of 6–9 m rows): no corner fits the half legs, so
+    the hand-over joins the next line from a vehicle facing almost away from it, with the two
+    lines closer than the turning diameter: a bulb turn. Every leg the metrics see is joined
+    and settles, with no reversal. (All legs equal: after a long row, the metrics' membership
+    rule puts a vehicle 9 m before a 168° hairpin on the leg after next — docs/simulation.md.)"""
+    sign = 1.0 if left else -1.0
+    wps = [[0.0, 0.0], [leg_m, 0.0]]
+    heading = 0.0
+    for _ in range(3):
+        heading += sign * math.radians(turn_deg)
+        sign = -sign
+        x, y = wps[-1]
+        wps.append([x + leg_m * math.cos(heading), y + leg_m * math.sin(heading)])
+    data: dict[str, object] = {
+        "waypoints": wps,
+        "start": {"x": 0.0, "y": 0.0, "heading_deg": 0.0},
+        "speed_scale": speed_scale,
+        "duration_limit_s": 200,
+    }
+    sc = parse_scenario(data)
+    r = simulate(sc, "default", record_aims=False)
+    m = score(r.trajectory, sc.waypoints, sc.duration_limit_s).metrics
+    assert m["acquire_m"] is not None, m["segments"]
+    _assert_joined(m, LIMIT_CYCLE_M)

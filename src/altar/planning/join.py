@@ -33,6 +33,10 @@ _INTERCEPTS_DEG: tuple[float, ...] = (1.0, 2.0, 3.5, 5.0, 7.5, 10.0, 14.0, 19.0,
 _INTERCEPTS_DEG += (40.0, 50.0, 60.0, 72.0, 85.0, 100.0, 115.0, 130.0, 145.0, 160.0, 172.0)
 _INTERCEPTS_RAD = tuple(sg * math.radians(d) for d in _INTERCEPTS_DEG for sg in (1.0, -1.0))
 
+#: A candidate's rank, lowest first: (late, excursion flag, excursion, steep last turn) in an
+#: order that depends on whether the vehicle has joined already, then its length or time.
+_Key = tuple[float, ...]
+
 #: A turn's samples in the line frame: along, lateral, heading, and its length.
 _Samples = tuple[list[float], list[float], list[float], float]
 
@@ -158,7 +162,7 @@ def _search(
     max_end_m: float,
     p: JoinParams,
     joined: bool = False,
-) -> tuple[tuple[int, int, float, float], _Candidate] | None:
+) -> tuple[_Key, _Candidate] | None:
     """The best joining path (rank key, candidate) in the line frame (start at along 0,
     lateral w0, heading phi0 relative to the line, then lead_m straight), ranked: joins
     before max_end_m, no excursion once joined (`_excursion`), then the least excursion (to
@@ -169,7 +173,7 @@ def _search(
     lead_u = [lead_m * math.cos(phi0) * i / n_lead for i in range(n_lead + 1)]
     w_l = lead_w[-1]
     u_l = lead_u[-1]
-    ranked: list[tuple[tuple[int, int, float, float], _Candidate]] = []
+    ranked: list[tuple[_Key, _Candidate]] = []
     shapes: dict[tuple[float, float], _Samples | None] = {}
 
     def shape(turn: float, heading: float) -> _Samples | None:
@@ -203,11 +207,17 @@ def _search(
                 end = u2 + t2[0][-1]
                 cand = _Candidate(lead_m + t1[3] + d + t2[3], turn1, d, turn2)
                 late = 0 if end <= max_end_m else 1
+                # Onto the line with more than a quarter turn only where nothing gentler fits
+                # (a bulb turn): the last turn is where an unlearnt skid runs wide.
+                steep = 1 if abs(turn2) > 0.5 * math.pi else 0
                 # Excursions equal to the centimetre tie (a start on the line facing across
                 # makes every path cross it alike): then the shortest wins, not the shallowest
                 # intercept, which would creep back to the line over metres.
-                key = (late, 1 if bad > 0.0 else 0, _quantise(bad), cand.length_m)
-                ranked.append((key, cand))
+                excursion = (1 if bad > 0.0 else 0, _quantise(bad), steep)
+                # Joined already, a late end no longer means a segment never acquired: a
+                # small excursion beats a loop that ends in time.
+                key = (*excursion, late) if joined else (late, *excursion)
+                ranked.append(((*key, cand.length_m), cand))
     if not ranked:
         return None
     return min(ranked, key=lambda rc: rc[0])
@@ -266,7 +276,7 @@ def plan_join(
     speeds = [v_top * f for f in p.speed_fractions if v_top * f >= v_least] or [v_least]
     if min(speeds) < v_mps <= v_top:
         speeds.append(v_mps)
-    best: tuple[tuple[int, int, float, float], _Candidate, float, float, float] | None = None
+    best: tuple[_Key, _Candidate, float, float, float] | None = None
     for v_j in speeds:
         k_lim = curvature_limit(v_j, yaw_scale, speed_scale, limits)
         if not k_lim > 0.25:
@@ -277,8 +287,7 @@ def plan_join(
         found = _search(w0, phi0, lead, kappa, clothoid, max_end_m, p, joined)
         if found is None:
             continue
-        late, bad, excursion, length = found[0]
-        key = (late, bad, excursion, length / v_j)
+        key = (*found[0][:-1], found[0][-1] / v_j)
         if best is None or key < best[0]:
             best = (key, found[1], v_j, kappa, clothoid)
     if best is None:
