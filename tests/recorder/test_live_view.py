@@ -39,6 +39,7 @@ def test_a_foxglove_client_receives_location_fixes_live():
             )
             for _ in range(200):  # the robot keeps publishing; take the first that arrives
                 rec.gps_fix(1.0, 57.0147, 9.986, 3)
+                rec.tick()  # the control cycle's: queued messages go out to live clients
                 try:
                     data = await asyncio.wait_for(ws.recv(), 0.05)
                 except TimeoutError:
@@ -50,6 +51,7 @@ def test_a_foxglove_client_receives_location_fixes_live():
 
     try:
         rec.gps_fix(0.0, 57.0, 9.9, 3)  # advertises the channel before anyone listens
+        rec.tick()
         got = asyncio.run(client())
     finally:
         rec.close()

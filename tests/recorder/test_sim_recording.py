@@ -159,7 +159,7 @@ def test_hardware_style_export_says_it_is_the_estimate(tmp_path):
     full = SimRecorder(rec, SCENARIO)
     # A recorder without truth: what a robot on hardware writes.
     result = simulate(SCENARIO, recorder=_NoTruth(full))
-    sink.close()
+    full.close()  # the recorder's close: it encodes what it still holds, then closes the file
     log = read_log(path)
     out, source, rows = export_csv(log, tmp_path / "run.csv")
     assert source == "estimate" and out.name == "run.estimate.csv"

@@ -28,6 +28,9 @@ from altar.vehicle.params import VehicleParams
 
 
 class ChainListener(Protocol):
+    """Told each call: `payload` holds the call's arguments as they are (frozen dataclasses,
+    tuples), so the tap costs the chain nothing; the listener makes them plain when it encodes."""
+
     def chain_input(self, kind: str, t_s: float | None, payload: dict[str, Any]) -> None: ...
 
     def chain_output(self, out: ChainOutput) -> None: ...
@@ -55,15 +58,15 @@ class RecordingChain(OnboardChain):
     _scale_seen: float
 
     def on_position(self, m: PositionMeasurement, t_arrival_s: float) -> None:
-        self.listener.chain_input("position", t_arrival_s, {"m": plain(m)})
+        self.listener.chain_input("position", t_arrival_s, {"m": m})
         super().on_position(m, t_arrival_s)
 
     def on_heading(self, m: HeadingMeasurement, t_arrival_s: float) -> None:
-        self.listener.chain_input("heading", t_arrival_s, {"m": plain(m)})
+        self.listener.chain_input("heading", t_arrival_s, {"m": m})
         super().on_heading(m, t_arrival_s)
 
     def on_odometry(self, m: OdometryMeasurement, t_arrival_s: float) -> None:
-        self.listener.chain_input("odometry", t_arrival_s, {"m": plain(m)})
+        self.listener.chain_input("odometry", t_arrival_s, {"m": m})
         super().on_odometry(m, t_arrival_s)
 
     def set_mode(self, mode: int) -> None:
@@ -86,9 +89,7 @@ class RecordingChain(OnboardChain):
     def step(self, t_s: float) -> ChainOutput:
         route = (self.route.waypoints, self.route.cursor)
         if route != self._route_seen:
-            self.listener.chain_input(
-                "route", None, {"waypoints": plain(route[0]), "cursor": route[1]}
-            )
+            self.listener.chain_input("route", None, {"waypoints": route[0], "cursor": route[1]})
         if self.speed_scale != self._scale_seen:
             self._scale_seen = self.speed_scale
             self.listener.chain_input("speed_scale", None, {"speed_scale": self.speed_scale})

@@ -73,6 +73,10 @@ class LiveView:
     def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
         """Live clients get no attachments."""
 
+    def due(self) -> bool:
+        """Always: live clients get each control cycle's messages in that cycle."""
+        return True
+
     def tick(self) -> None:
         """Nothing buffered here: the SDK sends as messages are logged."""
 

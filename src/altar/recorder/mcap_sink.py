@@ -34,6 +34,9 @@ from altar.recorder.schemas import ChannelSpec
 
 log = logging.getLogger(__name__)
 
+#: zstd level of the chunks (see `_open_file`).
+ZSTD_LEVEL = 1
+
 #: Opens the file a writer writes to. Default: foxglove-sdk opens the path itself (fastest);
 #: tests inject file objects that fail like a full disk.
 Opener = Callable[[Path], IO[bytes]]
@@ -134,9 +137,13 @@ class McapSink:
                 )
             )
 
+    def due(self) -> bool:
+        """A chunk is to be closed now (the recorder encodes what it queued first)."""
+        return self._writer is not None and self._wall() - self._last_flush >= self.flush_period_s
+
     def tick(self) -> None:
         """Close the chunk if it is due (called each control cycle, even when nothing is new)."""
-        if self._writer is not None and self._wall() - self._last_flush >= self.flush_period_s:
+        if self.due():
             self._guard(self._flush)
 
     def close(self) -> None:
@@ -171,8 +178,15 @@ class McapSink:
         if self.rotation is not None:
             self.rotation.directory.mkdir(parents=True, exist_ok=True)
         # One chunk per flush (no size limit: flushes bound it), compressed on this thread: the
-        # SDK's default zstd thread pool costs 5× more CPU for chunks of half a second.
-        options = MCAPWriteOptions(profile=self.profile, chunk_size=None, compression_threads=0)
+        # SDK's default zstd thread pool costs 5× more CPU for chunks of half a second. zstd
+        # level 1 instead of the default 3: half the CPU per chunk for the same size (JSON of
+        # half a second compresses as well either way; bench/bench_recorder.py measures both).
+        options = MCAPWriteOptions(
+            profile=self.profile,
+            chunk_size=None,
+            compression_threads=0,
+            compression_level=ZSTD_LEVEL,
+        )
         target: Any = path
         if self._opener is not None:
             self._stream = target = self._opener(path)

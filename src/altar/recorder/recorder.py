@@ -4,13 +4,20 @@ A sink is the MCAP file (`McapSink`) and, with `--foxglove`, the live WebSocket 
 (`LiveView`); both get the same JSON bytes. Times: `t_s` is robot time (s); MCAP's integer
 `log_time` is `epoch_s + t_s` in ns (wall UTC on the robot, the simulated epoch in `altar sim`),
 while every payload keeps its exact float64 robot times for replay.
+
+Nothing is encoded when it happens: each call only queues its (immutable) arguments, and the
+queue is encoded in one go just before the file closes its chunk (every 0.5 s), or every cycle
+when the live view is on. Encoding then runs warm: called once per event, between the 20 Hz
+wake-ups of a robot on a busy machine, the same code ran 3–4× slower (cold caches), which was
+most of recording's end-to-end CPU cost (docs/recorder.md, "Cost"). A SIGKILL loses no more
+than before: the SDK kept the open chunk in memory anyway.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import orjson
@@ -31,6 +38,9 @@ FIX_SIGMA_M = {3: 0.02, 2: 0.2, 1: 0.5, 0: 2.0}
 TRUTH_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "v_left", "v_right", "segment", "mode")
 #: `/pose/fix` every this many control cycles (5 Hz at 20 Hz).
 POSE_FIX_EVERY = 4
+#: Queued calls past which the queue is encoded anyway (no chunk due for a long while, e.g.
+#: before the first control cycle): bounds the memory it holds.
+MAX_PENDING = 5000
 FOXGLOVE_LEVELS = {logging.DEBUG: 1, logging.INFO: 2, logging.WARNING: 3, logging.ERROR: 4}
 
 
@@ -41,6 +51,10 @@ class Sink(Protocol):
     def add_metadata(self, name: str, data: dict[str, str]) -> None: ...
 
     def add_attachment(self, name: str, media_type: str, data: bytes) -> None: ...
+
+    def due(self) -> bool:
+        """Wants the queued messages now (a chunk to close, a live client to feed)."""
+        ...
 
     def tick(self) -> None: ...
 
@@ -94,6 +108,8 @@ class Recorder:
         self._mode: int | None = None
         self._cycles = 0
         self._safety_stop: int | None = None
+        #: Calls not yet encoded, in order: (method, arguments).
+        self._pending: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
 
     # --- plumbing -----------------------------------------------------------------------------
     def ns(self, t_s: float) -> int:
@@ -117,10 +133,24 @@ class Recorder:
             sink.add_attachment(name, media_type, data)
 
     def tick(self) -> None:
+        """Each control cycle: encode the queue when a sink wants it, then let the sinks act."""
+        if self._pending and (
+            len(self._pending) > MAX_PENDING or any(sink.due() for sink in self.sinks)
+        ):
+            self.drain()
         for sink in self.sinks:
             sink.tick()
 
+    def drain(self) -> None:
+        """Encode every queued call, in order (nothing when every sink has stopped)."""
+        pending, self._pending = self._pending, []
+        if all(getattr(sink, "stopped", None) is not None for sink in self.sinks):
+            return  # a full disk and no live view: nobody to encode for
+        for method, args in pending:
+            method(*args)
+
     def close(self) -> None:
+        self.drain()
         self.flush_batches()
         if self._inputs:
             self._flush_inputs()
@@ -158,19 +188,32 @@ class Recorder:
 
     # --- the chain ----------------------------------------------------------------------------
     def chain_input(self, kind: str, t_s: float | None, payload: dict[str, Any]) -> None:
-        """Inputs are gathered and written as one message per step (fewer, larger messages
-        cost the control loop less), in the order they were made."""
+        """One call on the chain; `payload`'s values may be (frozen) dataclasses, made plain
+        when encoded."""
+        self._pending.append((self._chain_input, (kind, t_s, payload)))
+
+    def _chain_input(self, kind: str, t_s: float | None, payload: dict[str, Any]) -> None:
+        """Inputs are gathered and written as one message per step (fewer, larger messages),
+        in the order they were made."""
         if t_s is not None:
             self._t_last = t_s
+        payload = plain(payload)
         self._inputs.append({"kind": kind, "t": t_s, **payload})
         if kind == "step":
             self._flush_inputs()
         if kind == "position" and self.gps_from_chain and self.frame is not None:
             m = payload["m"]
             lat, lon = self.frame.to_latlon(m["x_m"], m["y_m"])
-            self.gps_fix(self._t_last, lat, lon, int(m["position_mode"]))
+            self._location(
+                ch.GPS_FIX, self._t_last, "gps_antenna", lat, lon, int(m["position_mode"])
+            )
 
-    def chain_output(self, out: ChainOutput) -> None:
+    def chain_output(self, out: ChainOutput, frame: LocalFrame | None = None) -> None:
+        """One control cycle's result (`frame`: the local frame then, else the recorder's)."""
+        self._pending.append((self._chain_output, (out, frame or self.frame)))
+        self.tick()  # each control cycle: the file closes its chunk when one is due
+
+    def _chain_output(self, out: ChainOutput, frame: LocalFrame | None) -> None:
         self.flush_batches()
         t = out.t_s
         self.emit(
@@ -194,28 +237,36 @@ class Recorder:
         if est.has_position:
             self.transform(t, "base_link", est.x_m, est.y_m, est.heading_rad)
             # The Map panel needs no 20 Hz; the full-rate pose is on /tf and /estimator/state.
-            if self.frame is not None and self._cycles % POSE_FIX_EVERY == 0:
-                lat, lon = self.frame.to_latlon(est.x_m, est.y_m)
-                self.location(ch.POSE_FIX, t, "base_link", lat, lon, None)
+            if frame is not None and self._cycles % POSE_FIX_EVERY == 0:
+                lat, lon = frame.to_latlon(est.x_m, est.y_m)
+                self._location(ch.POSE_FIX, t, "base_link", lat, lon, None)
         self._cycles += 1
         if out.mode != self._mode:
-            self.event(t, "mode", f"mode {out.mode}", mode=out.mode)
+            self._event(t, "mode", f"mode {out.mode}", {"mode": out.mode})
             self._mode = out.mode
         if out.stop_reason is not None:
-            self.event(t, "failsafe", f"stop: {out.stop_reason.name}", code=int(out.stop_reason))
+            reason = out.stop_reason
+            self._event(t, "failsafe", f"stop: {reason.name}", {"code": int(reason)})
         for code in out.alerts:
-            self.event(t, "alert", f"system error 0x{int(code):02x} {code.name}", code=int(code))
+            text = f"system error 0x{int(code):02x} {code.name}"
+            self._event(t, "alert", text, {"code": int(code)})
         if out.route_finished:
-            self.event(t, "route", "route finished")
-        self.tick()  # each control cycle: the file closes its chunk when one is due
+            self._event(t, "route", "route finished", {})
 
     # --- channels -----------------------------------------------------------------------------
+    # The public methods queue; the private ones encode (when the queue is drained).
     def event(self, t_s: float, kind: str, text: str, **fields: Any) -> None:
+        self._pending.append((self._event, (t_s, kind, text, fields)))
+
+    def _event(self, t_s: float, kind: str, text: str, fields: dict[str, Any]) -> None:
         self.emit(ch.EVENT, t_s, {"t": t_s, "kind": kind, "text": text, **fields})
         level = logging.WARNING if kind in ("failsafe", "alert") else logging.INFO
-        self.log(t_s, level, text, "altar.chain")
+        self._log(t_s, level, text, "altar.chain")
 
     def log(self, t_s: float, level: int, message: str, name: str) -> None:
+        self._pending.append((self._log, (t_s, level, message, name)))
+
+    def _log(self, t_s: float, level: int, message: str, name: str) -> None:
         self.emit(
             ch.LOG_CH,
             t_s,
@@ -243,7 +294,7 @@ class Recorder:
             },
         )
 
-    def location(
+    def _location(
         self,
         spec: ChannelSpec,
         t_s: float,
@@ -271,22 +322,37 @@ class Recorder:
 
     def gps_fix(self, t_s: float, lat_deg: float, lon_deg: float, position_mode: int) -> None:
         """The antenna's fix, as received (`/gps/fix`)."""
-        self.location(ch.GPS_FIX, t_s, "gps_antenna", lat_deg, lon_deg, position_mode)
+        args = (ch.GPS_FIX, t_s, "gps_antenna", lat_deg, lon_deg, position_mode)
+        self._pending.append((self._location, args))
 
     def measurement(self, spec: ChannelSpec, t_s: float, message: Any) -> None:
+        """A decoded measurement (a frozen dataclass)."""
+        self._pending.append((self._measurement, (spec, t_s, message)))
+
+    def _measurement(self, spec: ChannelSpec, t_s: float, message: Any) -> None:
         self.emit(spec, t_s, {"type": type(message).__name__, "value": message})
 
     def truth(self, row: tuple[float, ...]) -> None:
         """One row of the true trajectory (TRUTH_COLUMNS); written with the next cycle's."""
+        self._pending.append((self._truth_row, (row,)))
+
+    def _truth_row(self, row: tuple[float, ...]) -> None:
         self._truth.append(row)
 
     def raw(self, device: str, t_s: float, direction: str, data: bytes) -> None:
         """Raw bytes of a device ("gps", "compass": NMEA text; "base": PURE telegrams as hex),
         gathered and written once per cycle."""
+        self._pending.append((self._raw_bytes, (device, t_s, direction, data)))
+
+    def _raw_bytes(self, device: str, t_s: float, direction: str, data: bytes) -> None:
         text = data.hex() if device == "base" else data.decode("ascii", "replace")
         self._raw.append([t_s, device, direction, text])
 
     def mcc_command(self, t_s: float, peer: str, request: Any, response: Any) -> None:
+        """An MCC request (frozen packets) and the answer it got, with the peer's identity."""
+        self._pending.append((self._mcc_command, (t_s, peer, request, response)))
+
+    def _mcc_command(self, t_s: float, peer: str, request: Any, response: Any) -> None:
         self.emit(
             ch.MCC,
             t_s,
