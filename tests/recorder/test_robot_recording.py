@@ -16,7 +16,13 @@ import pytest
 
 from altar.client import MccClient
 from altar.geo import LocalFrame
-from altar.protocol import GuidanceFlag, GuidanceStatus, SensorId
+from altar.protocol import (
+    DiagnosticsFlag,
+    DiagnosticsStatus,
+    GuidanceFlag,
+    GuidanceStatus,
+    SensorId,
+)
 from altar.protocol.codes import SystemErrorCode
 from altar.recorder import schemas as ch
 from altar.recorder.reader import read_log
@@ -198,6 +204,8 @@ def test_a_full_disk_sends_0x0b_and_the_robot_keeps_working(tmp_path):
             code = await asyncio.wait_for(first_error(), 20)
             cycles = robot.runtime.controller.cycles
             assert robot.recorder is not None and not robot.recorder.recording
+            diag = await _diagnostics(c)  # Diagnostics says so too: bit1 clear
+            assert diag is not None and not diag.flags & DiagnosticsFlag.RECORDING
             status = await _guidance(c, lambda g: True, 5)  # still answering
             await c.drive(0.5, 0.0)  # and still commanded
             await asyncio.sleep(0.5)
@@ -211,6 +219,44 @@ def test_a_full_disk_sends_0x0b_and_the_robot_keeps_working(tmp_path):
     assert code == SystemErrorCode.RECORDER_STOPPED
     assert status is not None
     assert read_log(path).messages  # what was written before the disk filled is readable
+
+
+async def _diagnostics(c):
+    """The next status 0x15 an MCC client gets."""
+    await c.subscribe(SensorId.DIAGNOSTICS, hz=10)
+
+    async def first():
+        async for item in c.statuses():
+            if isinstance(item.status, DiagnosticsStatus):
+                return item.status
+        return None
+
+    return await asyncio.wait_for(first(), 10)
+
+
+@pytest.mark.parametrize("record", [True, False])
+def test_diagnostics_flags_bit1_is_set_while_the_recorder_writes(tmp_path, record):
+    async def main():
+        options = RecordOptions(path=tmp_path / "r.mcap") if record else None
+        robot = SimulatedRobot(
+            SimulatedRobotOptions(
+                SCENARIO, time_scale=SCALE, listen_port=0, calibrated=True, record=options
+            )
+        )
+        await robot.start()
+        try:
+            c = await MccClient.connect("127.0.0.1", robot.port)
+            diag = await _diagnostics(c)
+            await c.close()
+        finally:
+            await robot.stop()
+        after = robot.runtime.robot.diagnostics()  # the recorder closed with the robot
+        return diag, after
+
+    diag, after = asyncio.run(main())
+    assert diag is not None
+    assert bool(diag.flags & DiagnosticsFlag.RECORDING) == record
+    assert not after.flags & DiagnosticsFlag.RECORDING
 
 
 def test_secrets_are_stripped_from_the_attached_configuration():

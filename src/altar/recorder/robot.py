@@ -148,6 +148,8 @@ class RobotRecorder:
         self._server_tapped = False
         self._last_status: dict[str, tuple[object, ...]] = {}
         self.file_sink: McapSink | None = None
+        self._closed = False
+        runtime.robot.recorder = self  # Diagnostics flags bit1 reads `recording`
 
     @property
     def sinks_paths(self) -> list[Path]:
@@ -156,8 +158,9 @@ class RobotRecorder:
 
     @property
     def recording(self) -> bool:
-        """Still writing (the Diagnostics status's bit1)."""
-        return self.stopped is None
+        """Writing a file (the Diagnostics status's flags bit1): a file sink, not stopped (full
+        disk) and not closed. A live view alone records nothing."""
+        return self.file_sink is not None and self.stopped is None and not self._closed
 
     # --- taps ---------------------------------------------------------------------------------
     def tap_gps(self, driver: Any) -> None:
@@ -244,6 +247,7 @@ class RobotRecorder:
             server.broadcast_error(SystemErrorCode.RECORDER_STOPPED)
 
     def close(self) -> None:
+        self._closed = True
         logging.getLogger("altar").removeHandler(self._log_handler)
         if self.runtime.server is not None:
             self.runtime.server.request_tap = None

@@ -15,8 +15,9 @@ def diagnostics_status(
     corrections_flowing: bool = False,
     correction_age_s: float = math.nan,
 ) -> DiagnosticsStatus:
-    """The wire form of the chain's health. Recording and RTCM forwarding are other issues' work:
-    until they exist their bits stay 0 and the correction age NaN, as the contract says."""
+    """The wire form of the chain's health, with what the runtime adds: `recording` while the
+    flight recorder writes its file (bit1), the RTCM forwarder's state (bit2 and the correction
+    age; NaN when none is configured, as the contract says)."""
     flags = 0
     if health.configuration_suspect:
         flags |= DiagnosticsFlag.CONFIGURATION_SUSPECT

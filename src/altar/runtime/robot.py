@@ -64,6 +64,9 @@ class OnboardRobot:
         #: The RTCM forwarder (altar.rtk.forwarder.RtcmForwarder), set by the runtime: the
         #: correction age and "flowing" bit of Diagnostics.
         self.corrections: Any = None
+        #: The flight recorder (altar.recorder.robot.RobotRecorder), set when it is attached:
+        #: Diagnostics flags bit1 while its `recording` is true.
+        self.recorder: Any = None
 
     # --- commands -----------------------------------------------------------------------
     def mode(self) -> Mode:
@@ -103,11 +106,16 @@ class OnboardRobot:
 
     # --- statuses -----------------------------------------------------------------------
     def diagnostics(self) -> DiagnosticsStatus:
+        rec = self.recorder
+        recording = rec is not None and bool(rec.recording)
         c = self.corrections
         if c is None:
-            return diagnostics_status(self.controller.health)
+            return diagnostics_status(self.controller.health, recording=recording)
         return diagnostics_status(
-            self.controller.health, corrections_flowing=c.flowing(), correction_age_s=c.age_s()
+            self.controller.health,
+            recording=recording,
+            corrections_flowing=c.flowing(),
+            correction_age_s=c.age_s(),
         )
 
     def latest(self, sensor: SensorId) -> Sample | None:
