@@ -88,7 +88,10 @@ class SerialPort:
 
         loop.add_reader(fd, wake)
         try:
-            await asyncio.wait_for(ready, timeout_s)
+            # Not asyncio.wait_for: on Python 3.11 it swallows a cancellation that arrives as
+            # the bytes do, so a driver's stop() (SIGTERM) could wait forever on its task.
+            async with asyncio.timeout(timeout_s):
+                await ready
         except TimeoutError:
             return None
         finally:
