@@ -141,6 +141,10 @@ class Recorder:
         for sink in self.sinks:
             sink.tick()
 
+    def later(self, method: Callable[..., None], *args: Any) -> None:
+        """Queue any call (its arguments must not change): run in order when drained."""
+        self._pending.append((method, args))
+
     def drain(self) -> None:
         """Encode every queued call, in order (nothing when every sink has stopped)."""
         pending, self._pending = self._pending, []
@@ -342,9 +346,10 @@ class Recorder:
     def raw(self, device: str, t_s: float, direction: str, data: bytes) -> None:
         """Raw bytes of a device ("gps", "compass": NMEA text; "base": PURE telegrams as hex),
         gathered and written once per cycle."""
-        self._pending.append((self._raw_bytes, (device, t_s, direction, data)))
+        self._pending.append((self.raw_now, (device, t_s, direction, data)))
 
-    def _raw_bytes(self, device: str, t_s: float, direction: str, data: bytes) -> None:
+    def raw_now(self, device: str, t_s: float, direction: str, data: bytes) -> None:
+        """`raw`, from code that runs when the queue is drained (`later`)."""
         text = data.hex() if device == "base" else data.decode("ascii", "replace")
         self._raw.append([t_s, device, direction, text])
 

@@ -80,15 +80,20 @@ class LineSplitter:
         self._partial = b""
 
     def __call__(self, t_s: float, direction: str, data: bytes) -> None:
+        """The driver's tap: only queued (split when the recorder encodes)."""
+        self.recorder.later(self._split, t_s, direction, data)
+
+    def _split(self, t_s: float, direction: str, data: bytes) -> None:
+        raw = self.recorder.raw_now
         if direction != "rx":
-            self.recorder.raw(self.device, t_s, direction, data)
+            raw(self.device, t_s, direction, data)
             return
         buf = self._partial + data
         *lines, self._partial = buf.split(b"\n")
         for line in lines:
-            self.recorder.raw(self.device, t_s, direction, line + b"\n")
+            raw(self.device, t_s, direction, line + b"\n")
         if len(self._partial) > 4096:  # no newline from a confused device: keep it bounded
-            self.recorder.raw(self.device, t_s, direction, self._partial)
+            raw(self.device, t_s, direction, self._partial)
             self._partial = b""
 
 
