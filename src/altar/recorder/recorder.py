@@ -162,9 +162,20 @@ class Recorder:
             sink.close()
 
     def _flush_inputs(self) -> None:
+        """The step's inputs, exact: orjson encodes their dataclasses natively, but writes a
+        non-finite float as null (and refuses numpy scalars), so a message with a null in it,
+        or that orjson refuses, goes through `codec.plain` (non-finite floats as strings)."""
         self.seq += 1
-        self.emit(ch.CHAIN_INPUT, self._t_last, {"seq": self.seq, "inputs": self._inputs})
+        message = {"seq": self.seq, "inputs": self._inputs}
         self._inputs = []
+        try:
+            data = orjson.dumps(message)
+        except TypeError:
+            data = b"null"
+        if b"null" in data:  # also a None ("t" of a mode change): rare, and exact either way
+            data = orjson.dumps(plain(message))
+        self.channels.log(ch.CHAIN_INPUT, self.ns(self._t_last), data)
+        self.counts[ch.CHAIN_INPUT.topic] = self.counts.get(ch.CHAIN_INPUT.topic, 0) + 1
 
     def flush_batches(self) -> None:
         """Write what is gathered per cycle: raw device bytes, true-pose rows."""
@@ -201,12 +212,11 @@ class Recorder:
         in the order they were made."""
         if t_s is not None:
             self._t_last = t_s
-        payload = plain(payload)
         self._inputs.append({"kind": kind, "t": t_s, **payload})
         if kind == "step":
             self._flush_inputs()
         if kind == "position" and self.gps_from_chain and self.frame is not None:
-            m = payload["m"]
+            m = plain(payload["m"])
             lat, lon = self.frame.to_latlon(m["x_m"], m["y_m"])
             self._location(
                 ch.GPS_FIX, self._t_last, "gps_antenna", lat, lon, int(m["position_mode"])
