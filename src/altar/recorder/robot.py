@@ -80,15 +80,20 @@ class LineSplitter:
         self._partial = b""
 
     def __call__(self, t_s: float, direction: str, data: bytes) -> None:
+        """The driver's tap: only queued (split when the recorder encodes)."""
+        self.recorder.later(self._split, t_s, direction, data)
+
+    def _split(self, t_s: float, direction: str, data: bytes) -> None:
+        raw = self.recorder.raw_now
         if direction != "rx":
-            self.recorder.raw(self.device, t_s, direction, data)
+            raw(self.device, t_s, direction, data)
             return
         buf = self._partial + data
         *lines, self._partial = buf.split(b"\n")
         for line in lines:
-            self.recorder.raw(self.device, t_s, direction, line + b"\n")
+            raw(self.device, t_s, direction, line + b"\n")
         if len(self._partial) > 4096:  # no newline from a confused device: keep it bounded
-            self.recorder.raw(self.device, t_s, direction, self._partial)
+            raw(self.device, t_s, direction, self._partial)
             self._partial = b""
 
 
@@ -148,6 +153,8 @@ class RobotRecorder:
         self._server_tapped = False
         self._last_status: dict[str, tuple[object, ...]] = {}
         self.file_sink: McapSink | None = None
+        self._closed = False
+        runtime.robot.recorder = self  # Diagnostics flags bit1 reads `recording`
 
     @property
     def sinks_paths(self) -> list[Path]:
@@ -156,8 +163,9 @@ class RobotRecorder:
 
     @property
     def recording(self) -> bool:
-        """Still writing (the Diagnostics status's bit1)."""
-        return self.stopped is None
+        """Writing a file (the Diagnostics status's flags bit1): a file sink, not stopped (full
+        disk) and not closed. A live view alone records nothing."""
+        return self.file_sink is not None and self.stopped is None and not self._closed
 
     # --- taps ---------------------------------------------------------------------------------
     def tap_gps(self, driver: Any) -> None:
@@ -244,6 +252,7 @@ class RobotRecorder:
             server.broadcast_error(SystemErrorCode.RECORDER_STOPPED)
 
     def close(self) -> None:
+        self._closed = True
         logging.getLogger("altar").removeHandler(self._log_handler)
         if self.runtime.server is not None:
             self.runtime.server.request_tap = None
