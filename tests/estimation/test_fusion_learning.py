@@ -116,7 +116,11 @@ def test_wheel_factor_error_learnt_as_speed_scale() -> None:
     assert last.health.speed_scale == last.estimate.speed_scale
     # The skid is learnt too: true yaw rate ÷ odometry's (1 − 0.25, through the same factor).
     assert abs(last.health.yaw_rate_scale - 0.75 * 1.3 / 1.339) < 0.02
-    assert last.estimate.yaw_rate_scale_sigma < 0.05
+    # Learnt with confidence in the turns; on the straight after the last one its spread grows
+    # again (the ground may change, and no yaw rate shows the skid there), honestly.
+    last_turn = [o for o in run.outputs if abs(o.omega_radps) > 0.3][-1]
+    assert last_turn.estimate.yaw_rate_scale_sigma < 0.03
+    assert last.estimate.yaw_rate_scale_sigma > last_turn.estimate.yaw_rate_scale_sigma
     assert last.health.suspect is Suspect.NONE
 
 

@@ -168,7 +168,9 @@ def test_learnt_quantities_are_estimate_fields() -> None:
     assert not e.lever_arm_learnt and max(e.antenna_sigma_m) < 0.02
     assert math.hypot(e.antenna_m[0] - ANTENNA[0], e.antenna_m[1] - ANTENNA[1]) < 0.01
     assert abs(e.speed_scale - 1.0) < 0.01
-    assert e.yaw_rate_scale_sigma < 0.02
+    # In a steady turn the skid is seen all the time; its walk per metre driven (the ground may
+    # change) keeps the spread at ~0.027 there.
+    assert e.yaw_rate_scale_sigma < 0.03
     assert math.isfinite(e.gps_latency_s) and e.config_suspect == 0
 
 

@@ -118,10 +118,11 @@ class FusionParams:
     #: in tight turns, where the heading must follow the compass and GPS course quickly.
     yaw_rate_noise_fraction: float = 0.05
     bias_walk: float = math.radians(0.02)
-    #: The skid changes with the ground, and on a straight it cannot be seen (no yaw rate to
-    #: scale): its spread must grow there, or a skid learnt in mud stays confidently wrong on
-    #: the straight after it and the law, dividing by it, oscillates (±0.25 m in study draws).
-    yaw_scale_walk: float = 0.03
+    #: The skid changes with the ground, so its random walk is per metre driven (1/√m), and on
+    #: a straight it cannot be seen (no yaw rate to scale): its spread must grow there, or a
+    #: skid learnt in mud stays confidently wrong on the straight after it and the law,
+    #: dividing by it, oscillates (±0.25 m in study draws). Standing still, nothing changes.
+    yaw_scale_walk_per_m: float = 0.021
     speed_scale_walk: float = 0.002
     #: Random walks of the lever arm (m/√s) and the latency (s/√s): nearly constants.
     antenna_walk: float = 0.0002
@@ -420,7 +421,7 @@ class FusionEstimator:
         q[IX] = q[IY] = (sv * dt) ** 2 + 1e-8 * dt
         q[ITH] = (p.yaw_rate_noise_radps + p.yaw_rate_noise_fraction * abs(s * w)) ** 2 * dt
         q[IB] = p.bias_walk**2 * dt
-        q[IS] = p.yaw_scale_walk**2 * dt
+        q[IS] = p.yaw_scale_walk_per_m**2 * abs(k * v) * dt
         q[IK] = p.speed_scale_walk**2 * dt
         q[IAX] = q[IAY] = p.antenna_walk**2 * dt
         q[IL] = p.latency_walk**2 * dt
