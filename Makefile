@@ -41,6 +41,9 @@ SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/a
 
 SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
 
+# The world as its own process (altar world) and the fault injection of issue 16.
+SHELL_MODULES += src/altar/cli/world_cmd.py
+
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
 	$(BIN)/mypy --strict --ignore-missing-imports $(SHELL_MODULES)

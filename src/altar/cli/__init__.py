@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.netcalc_cmd",
     "altar.cli.robubox_cmd",
     "altar.cli.robot_cmd",
+    "altar.cli.world_cmd",
     "altar.cli.dashboard_cmd",
     "altar.cli.demo_web_cmd",
     "altar.cli.acceptance_cmd",

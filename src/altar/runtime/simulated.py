@@ -34,6 +34,7 @@ from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, default_estimator
 from altar.sim.compass_emulator import CompassEmulator
+from altar.sim.fault_injector import FaultInjector
 from altar.sim.gps_emulator import GpsEmulator
 from altar.sim.robubox_base import BaseConfig
 from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
@@ -176,6 +177,15 @@ class SimulatedRobot:
             clock=lambda: self.world.t,
             advance_model=False,
         )
+        #: The scenario's [faults], injected through the emulators on the robot's clock.
+        self.faults = FaultInjector(
+            sc.faults,
+            self.gps_emulator,
+            self.compass_emulator,
+            self.base_emulator,
+            seed=sc.seed,
+            time_scale=options.time_scale,
+        )
         now = self.clock.now
         self.gps_driver = Mb100Driver(Mb100Config(path=str(tmp / "gps")), now)
         self.runtime.rtcm.write = self.gps_driver.send  # RTCM corrections to the receiver
@@ -215,6 +225,7 @@ class SimulatedRobot:
         mode = self.runtime.controller.mode
         while world.t + 0.005 <= t:
             world.step()
+            self.faults.update(world.t)
             if self.recorder is not None:
                 st = world.state
                 v, w = world.true_speeds()
@@ -332,6 +343,7 @@ class SimulatedRobot:
         if self.runtime.server is not None:
             await self.runtime.server.close()
         await self.runtime.close_mavlink()
+        await self.faults.close()
         if self.base_driver is not None:
             await self.base_driver.stop()
         await self.gps_driver.stop()

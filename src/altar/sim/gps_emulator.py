@@ -393,6 +393,8 @@ class GpsEmulator(PtyEmulator):
         self.source = source
         self.device = Mb100Device(params or Mb100Params(), rtcm_timeout_s=rtcm_timeout_s)
         self._utc_at_t0_s = utc_at_t0_s
+        #: Fault switch: every RTK-fixed solution is reported as RTK float (mode 2).
+        self.force_float = False
 
     def respond(self, data: bytes) -> bytes:
         return self.device.receive(data)
@@ -403,4 +405,6 @@ class GpsEmulator(PtyEmulator):
             return b""
         if self._utc_at_t0_s is not None:
             self.device.utc_at_t0_s = self._utc_at_t0_s()
+        if self.force_float:
+            fixes = [_Float(f) if f.position_mode == MODE_RTK_FIXED else f for f in fixes]
         return self.device.fixes(fixes)

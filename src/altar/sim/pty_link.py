@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import fcntl
 import os
+import struct
+import termios
+import time
 import tty
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +31,12 @@ class PtyLink:
         self._loop: asyncio.AbstractEventLoop | None = None
         self.slave_name = ""
         self.dropped_bytes = 0  # written while nobody read (a real UART loses them too)
+        #: When nothing written was read for this long (wall s), nobody is reading (a driver
+        #: that died): what waits is thrown away, as a real port loses it, whereas a pty would
+        #: keep kilobytes of stale sentences for the next reader.
+        self.unread_timeout_s = 1.0
+        self._unread_after_write = 0
+        self._unread_since: float | None = None
 
     @property
     def is_open(self) -> bool:
@@ -68,6 +78,7 @@ class PtyLink:
         """Write without blocking; what the pty cannot take is dropped and counted."""
         if self._master is None or not data:
             return
+        self._drop_unread()
         try:
             n = os.write(self._master, data)
         except (BlockingIOError, InterruptedError):
@@ -75,6 +86,30 @@ class PtyLink:
         except OSError:
             n = 0
         self.dropped_bytes += len(data) - n
+        self._unread_after_write = self._unread()
+
+    def _unread(self) -> int:
+        if self._slave is None:
+            return 0
+        try:
+            raw = fcntl.ioctl(self._slave, termios.FIONREAD, b"\0\0\0\0")
+        except OSError:
+            return 0
+        return int(struct.unpack("i", raw)[0])
+
+    def _drop_unread(self) -> None:
+        unread = self._unread()
+        if not unread or unread < self._unread_after_write:  # the reader took some
+            self._unread_since = None
+            return
+        now = time.monotonic()
+        if self._unread_since is None:
+            self._unread_since = now
+        elif now - self._unread_since > self.unread_timeout_s and self._slave is not None:
+            with contextlib.suppress(OSError):
+                termios.tcflush(self._slave, termios.TCIFLUSH)
+                self.dropped_bytes += unread
+            self._unread_since = None
 
     def _readable(self) -> None:
         if self._master is None:
@@ -99,6 +134,10 @@ class PtyEmulator:
         self.link = PtyLink(link_path, self._on_input)
         self.poll_s = poll_s
         self._task: asyncio.Task[None] | None = None
+        #: Fault switches (altar.sim.fault_injector): a silent device writes nothing (its
+        #: output is lost, commands unanswered); `corrupt` replaces every write.
+        self.muted = False
+        self.corrupt: Callable[[bytes], bytes] | None = None
 
     def respond(self, data: bytes) -> bytes:
         """The device's answer to bytes the host wrote."""
@@ -141,11 +180,14 @@ class PtyEmulator:
         self.link.open()
 
     def _on_input(self, data: bytes) -> None:
-        self.link.write(self.respond(data))
+        self._write(self.respond(data))
+
+    def _write(self, data: bytes) -> None:
+        if not data or self.muted or not self.link.is_open:
+            return
+        self.link.write(data if self.corrupt is None else self.corrupt(data))
 
     async def _run(self) -> None:
         while True:
-            data = self.produce()
-            if data and self.link.is_open:
-                self.link.write(data)
+            self._write(self.produce())
             await asyncio.sleep(self.poll_s)

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from altar.sim.faults import FaultError, Faults, parse_faults
+
 Interval = tuple[float, float]
 
 DEFAULT_ORIGIN = (57.0147, 9.9860)
@@ -132,6 +134,8 @@ class Scenario:
     source: str = "<scenario>"
     #: [field]: the field file's plan (altar.fieldwork.scenario.FieldRun), None without one.
     field_run: Any = field(default=None, compare=False, repr=False)
+    #: [faults]: device faults on the robot clock (altar.sim.faults), none by default.
+    faults: Faults = field(default_factory=Faults)
 
     @property
     def configured_antenna_m(self) -> tuple[float, float]:
@@ -160,6 +164,7 @@ _TOP_KEYS = {
     "vehicle",
     "robot",
     "start_segment",
+    "faults",
 }
 
 
@@ -313,7 +318,15 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         start_segment=start_segment,
         source=source,
         field_run=field_run,
+        faults=_faults(r, top.get("faults", {})),
     )
+
+
+def _faults(r: _Reader, data: Any) -> Faults:
+    try:
+        return parse_faults(data)
+    except FaultError as e:
+        raise r.fail(e.key, e.problem) from None
 
 
 def _field(
