@@ -152,16 +152,59 @@ def _wrap(a: float) -> float:
     return math.remainder(a, 2 * math.pi)
 
 
+class SteppedClock:
+    """Robot time that moves only when the test steps it, in whole 10 ms base cycles."""
+
+    def __init__(self) -> None:
+        self.cycles = 0
+
+    def __call__(self) -> float:
+        return self.cycles * 0.01
+
+    def step(self, cycles: int) -> None:
+        self.cycles += cycles
+
+
 def test_drive_a_square_and_read_the_odometry_back() -> None:
-    scale = 4.0  # the base and the driver share a clock 4× faster than the wall
+    """Closed on the robot clock, not on wall-clock sleeps: each control step sets a command,
+    waits until the base holds it, moves the shared clock one status period, and waits until
+    the driver has read the statuses of that instant. A loaded machine only makes it slower."""
+    period = 5  # cycles: the statuses' 50 ms
 
-    async def sim_sleep(s: float) -> None:
-        await asyncio.sleep(s / scale)
+    async def main() -> None:
+        clock = SteppedClock()
+        emu = RobuboxEmulator(EmulatorConfig(port=0), clock=clock)
+        await emu.start()
+        host, port = emu.address
+        d = RobuboxDriver(RobuboxConfig(host=host, port=port, local_host="127.0.0.1"), clock=clock)
+        try:
+            await asyncio.wait_for(d.start(), 10.0)
+            await body(emu, d, clock)
+        finally:
+            await d.stop()
+            await emu.stop()
 
-    async def body(emu: RobuboxEmulator, d: RobuboxDriver, events: list[BaseEvent]) -> None:
+    async def body(emu: RobuboxEmulator, d: RobuboxDriver, clock: SteppedClock) -> None:
         model = emu.model
         assert isinstance(model, StandaloneVehicle)
-        await wait_until(lambda: d.localization is not None)
+
+        def fresh() -> bool:
+            loc, diff = d.localization, d.differential
+            t = clock() - 0.005
+            return (
+                loc is not None and diff is not None and min(loc.base_time_s, diff.base_time_s) >= t
+            )
+
+        await wait_until(fresh, 10.0)
+
+        async def command(v: float, w: float) -> None:
+            sent_v, sent_w = d.set_command(v, w)
+            target = pytest.approx((sent_v / K, sent_w / K), abs=1e-6)  # float32 on the wire
+            await wait_until(lambda: emu.base.target == target, 10.0)
+
+        async def step() -> None:
+            clock.step(period)
+            await wait_until(fresh, 10.0)
 
         def pose() -> tuple[float, float, float]:
             loc = d.localization
@@ -169,11 +212,14 @@ def test_drive_a_square_and_read_the_odometry_back() -> None:
             return loc.x_m, loc.y_m, loc.heading_rad
 
         async def settle() -> None:
-            d.set_command(0.0, 0.0)
-            await wait_until(
-                lambda: abs(model.state.v_left_mps) + abs(model.state.v_right_mps) < 1e-9
-            )
-            await sim_sleep(0.2)  # let a fresh Localization status arrive
+            await command(0.0, 0.0)
+            for _ in range(100):
+                await step()
+                if abs(model.state.v_left_mps) + abs(model.state.v_right_mps) < 1e-9:
+                    break
+            else:
+                raise AssertionError("the wheels never stopped")
+            await step()  # a Localization status of the vehicle at rest
 
         async def leg(length_m: float) -> None:
             x0, y0, _ = pose()
@@ -182,8 +228,8 @@ def test_drive_a_square_and_read_the_odometry_back() -> None:
                 remaining = length_m - math.hypot(x - x0, y - y0)
                 if remaining < 0.01:
                     break
-                d.set_command(min(1.0, max(0.1, 1.5 * remaining)), 0.0)
-                await sim_sleep(0.05)
+                await command(min(1.0, max(0.1, 1.5 * remaining)), 0.0)
+                await step()
             await settle()
 
         async def turn(angle_rad: float) -> None:
@@ -192,8 +238,8 @@ def test_drive_a_square_and_read_the_odometry_back() -> None:
                 err = _wrap(target - pose()[2])
                 if abs(err) < 0.01:
                     break
-                d.set_command(0.0, math.copysign(min(1.5, max(0.15, 2.0 * abs(err))), err))
-                await sim_sleep(0.05)
+                await command(0.0, math.copysign(min(1.5, max(0.15, 2.0 * abs(err))), err))
+                await step()
             await settle()
 
         await leg(1.0)
@@ -217,8 +263,9 @@ def test_drive_a_square_and_read_the_odometry_back() -> None:
         assert math.hypot(truth.x_m, truth.y_m) < 0.1
         assert abs(_wrap(truth.heading_rad)) < 0.05
         assert emu.base.counters.watchdog_stops == 0
+        assert d.stats.feedback_losses == 0
 
-    run_pair(body, scale=scale, feedback_timeout_s=2.0)
+    asyncio.run(main())
 
 
 def test_feedback_loss_when_the_emulator_pauses_and_its_return() -> None:

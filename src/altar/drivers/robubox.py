@@ -11,6 +11,9 @@ checks the subscriptions on the Notification service. Then it
   clock: `DifferentialSample`, `LocalizationSample`, `BatterySample`;
 - reports `FeedbackLost` when no Differential status arrived for `feedback_timeout_s`, and
   `FeedbackRestored` when one arrives again;
+- while the feedback is lost, reads the Directory and the properties again and re-subscribes every
+  `rehandshake_period_s`: a base that rebooted has forgotten the subscriptions (device note: they
+  may not survive a controller reboot), and its limits may have changed;
 - counts and drops malformed, unexpected or foreign datagrams; none of them is fatal;
 - sends a zero command on `stop()`.
 
@@ -108,6 +111,8 @@ class RobuboxConfig:
     feedback_timeout_s: float = 0.5
     request_timeout_s: float = 0.25
     request_attempts: int = 4
+    #: While the feedback is lost, try the start-up handshake again this often (wall s).
+    rehandshake_period_s: float = 1.0
     tick_s: float = 0.01
     header: int = 0x01
     shutdown_zero_repeats: int = 3
@@ -129,7 +134,7 @@ class RobuboxConfig:
                 f"RobuboxConfig.feedback_timeout_s ({self.feedback_timeout_s!r} s) must exceed "
                 f"the Differential period ({self.differential_period_s!r} s)"
             )
-        for name in ("request_timeout_s", "tick_s"):
+        for name in ("request_timeout_s", "tick_s", "rehandshake_period_s"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"RobuboxConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if self.request_attempts < 1 or self.shutdown_zero_repeats < 1:
@@ -248,6 +253,9 @@ class DriverStats:
     feedback_losses: int = 0
     socket_errors: int = 0
     listener_errors: int = 0
+    #: Handshakes done again while the feedback was lost, and how many of them the base answered.
+    rehandshakes: int = 0
+    rehandshakes_ok: int = 0
 
 
 _PROPERTIES = (
@@ -318,6 +326,8 @@ class RobuboxDriver:
         self.iocard: IoCardSample | None = None
         self._jump_m = math.inf
         self._jump_rad = math.inf
+        self._rehandshake: asyncio.Task[None] | None = None
+        self._last_rehandshake_wall = -math.inf
 
     # --- public API --------------------------------------------------------------------
     def add_listener(self, listener: Listener) -> None:
@@ -397,6 +407,11 @@ class RobuboxDriver:
 
     async def stop(self) -> None:
         """Stop the vehicle (zero command, sent a few times) and close the socket."""
+        if self._rehandshake is not None:
+            self._rehandshake.cancel()
+            with contextlib.suppress(asyncio.CancelledError, RobuboxError):
+                await self._rehandshake
+            self._rehandshake = None
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -560,6 +575,31 @@ class RobuboxDriver:
                 self.stats.feedback_losses += 1
                 log.warning("robubox: no Differential status for %.2f s", silent)
                 self._publish(FeedbackLost(now, silent))
+            if self._feedback_lost:
+                self._maybe_rehandshake()
+
+    def _maybe_rehandshake(self) -> None:
+        wall = asyncio.get_running_loop().time()
+        busy = self._rehandshake is not None and not self._rehandshake.done()
+        if busy or wall - self._last_rehandshake_wall < self.config.rehandshake_period_s:
+            return
+        self._last_rehandshake_wall = wall
+        self._rehandshake = asyncio.create_task(self._handshake_again(), name="robubox-rehandshake")
+
+    async def _handshake_again(self) -> None:
+        """The base may have rebooted: read it again and re-subscribe (the command in force
+        keeps being re-sent meanwhile, so a base that comes back drives as commanded)."""
+        self.stats.rehandshakes += 1
+        try:
+            info = await self._handshake()
+        except RobuboxError as e:
+            log.debug("robubox: handshake again failed: %s", e)
+            return
+        self.info = info
+        self.stats.rehandshakes_ok += 1
+        # Its odometry may have restarted at zero: anchor afresh at the next status.
+        self._odo_prev = None
+        log.warning("robubox: base answered again; directory, properties and subscriptions re-read")
 
     def _sendto(self, data: bytes) -> None:
         assert self._transport is not None and self._base is not None
