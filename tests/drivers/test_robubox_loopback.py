@@ -291,6 +291,46 @@ def test_feedback_loss_when_the_emulator_pauses_and_its_return() -> None:
     run_pair(body, scale=2.0)
 
 
+def test_a_rebooted_base_is_read_again_and_drives_as_commanded() -> None:
+    async def body(emu: RobuboxEmulator, d: RobuboxDriver, events: list[BaseEvent]) -> None:
+        d.set_command(0.65, 0.0)
+        await wait_until(lambda: emu.base.target == pytest.approx((0.5, 0.0)))
+        emu.power_off()
+        await wait_until(lambda: any(isinstance(e, FeedbackLost) for e in events))
+        emu.power_on()  # a fresh base: no subscriptions, odometry and clock at zero
+        assert emu.base.subscriptions(d.local_address) == {}
+        await wait_until(lambda: any(isinstance(e, FeedbackRestored) for e in events))
+        assert d.stats.rehandshakes_ok >= 1
+        assert emu.base.subscriptions(d.local_address) == {2: 5, 4: 200, 5: 5, 6: 5}
+        # The command in force reaches the new base (re-sent), and its clock restarted.
+        await wait_until(lambda: emu.base.target == pytest.approx((0.5, 0.0)))
+        assert emu.boots == 1
+        diff = d.differential
+        assert diff is not None and diff.base_time_s < 1.0
+
+    run_pair(body, scale=2.0)
+
+
+def test_link_impairments_lose_duplicate_and_reorder_datagrams() -> None:
+    from altar.sim.robubox_emulator import LinkImpairment
+
+    async def body(emu: RobuboxEmulator, d: RobuboxDriver, events: list[BaseEvent]) -> None:
+        emu.from_base.impairment = LinkImpairment(loss_pct=30.0, duplicate_pct=30.0)
+        emu.to_base.impairment = LinkImpairment(reorder_pct=50.0)
+        n0 = d.stats.statuses
+        await wait_until(lambda: d.stats.statuses > n0 + 40)
+        n = emu.from_base.counters
+        assert n.lost > 0 and n.duplicated > 0
+        assert emu.to_base.counters.reordered > 0
+        emu.from_base.impairment = LinkImpairment(delay_s=0.2)
+        before = len(events)
+        await wait_until(lambda: emu.from_base.counters.delayed > 10)
+        await wait_until(lambda: len(events) > before + 5)
+        assert d.feedback_ok  # 0.2 s late is within the 0.5 s feedback timeout
+
+    run_pair(body)
+
+
 def test_command_is_re_sent_so_the_watchdog_never_fires_while_driving() -> None:
     stamps: list[float] = []
 

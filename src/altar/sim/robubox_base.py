@@ -311,6 +311,12 @@ class RobuboxBase:
         self.gamepad_command = self.limits.clamp(linear_mps, angular_radps)
         self._set_target(self.gamepad_command if held else (0.0, 0.0))
 
+    def set_battery_pct(self, pct: float) -> None:
+        """Emulator switch: the battery's charge now (%); it drains on from there."""
+        if not 0.0 <= pct <= 100.0:
+            raise ValueError(f"battery charge {pct!r} % is not in [0, 100]")
+        self._battery_pct = pct
+
     def ticks(self, now_s: float) -> int:
         """The 10 ms cycle counter at now_s."""
         return max(0, math.floor(now_s / TICK_S + 1e-6))
