@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.guidance.registry import available_controllers, make_controller
+from altar.sim.faults import FaultError
 from altar.sim.metrics import score_scenario
 from altar.sim.scenario import Scenario, ScenarioError, builtin_scenario, load_scenario
 from altar.sim.trajectory import Trajectory
@@ -96,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
         )
     except ScenarioError as e:
         return _fail(str(e))
+    try:
+        scenario.faults.measurement_level()  # before anything is written
+    except FaultError as e:
+        return _fail(f"{scenario.source}: {e}")
     if args.speed_scale is not None and not 0.0 < args.speed_scale <= 1.0:
         return _fail(f"--speed-scale {args.speed_scale} is not in (0, 1]")
     controller = args.controller or scenario.controller

@@ -57,10 +57,10 @@ class FaultCase:
     keys: dict[str, Any] = field(default_factory=dict)
     action: str | None = None
 
-    def faults_table(self) -> dict[str, Any]:
+    def faults_table(self, at_s: float = FAULT_AT_S) -> dict[str, Any]:
         if self.device is None:
             return {}
-        entry = {"kind": self.kind, "at_s": FAULT_AT_S, "for_s": self.for_s, **self.keys}
+        entry = {"kind": self.kind, "at_s": at_s, "for_s": self.for_s, **self.keys}
         return {self.device: [entry]}
 
     @property
@@ -118,7 +118,7 @@ class RobotFaultFigure:
     mcc_resume: str
 
 
-def scenario_for(case: FaultCase) -> Scenario:
+def scenario_for(case: FaultCase, at_s: float = FAULT_AT_S) -> Scenario:
     data: dict[str, Any] = {
         "name": f"fault-{case.name}",
         "origin": {"lat": 57.0147, "lon": 9.986},
@@ -126,7 +126,7 @@ def scenario_for(case: FaultCase) -> Scenario:
         "controller": "default",
         "duration_limit_s": 300.0,
     }
-    table = case.faults_table()
+    table = case.faults_table(at_s)
     if table:
         parse_faults(table)  # the case itself must be valid
         data["faults"] = table
@@ -193,9 +193,11 @@ async def _keepalive(client: MccClient, period_s: float) -> None:
         await asyncio.sleep(period_s)
 
 
-async def measure_case(case: FaultCase, time_scale: float = DEFAULT_TIME_SCALE) -> RobotFaultFigure:
-    """Run one case through the simulated robot and measure it."""
-    sc = scenario_for(case)
+async def measure_case(
+    case: FaultCase, time_scale: float = DEFAULT_TIME_SCALE, at_s: float = FAULT_AT_S
+) -> RobotFaultFigure:
+    """Run one case through the simulated robot and measure it (the fault at `at_s` robot s)."""
+    sc = scenario_for(case, at_s)
     robot = SimulatedRobot(
         SimulatedRobotOptions(
             scenario=sc,
@@ -207,6 +209,15 @@ async def measure_case(case: FaultCase, time_scale: float = DEFAULT_TIME_SCALE) 
             battery_low_hold=True,
         )
     )
+    # The world's state when the injector switches the fault on (exactly at its time).
+    at_fault: list[tuple[float, float, float, float]] = []
+
+    def on_fault(ev: Any) -> None:
+        if ev.started and not at_fault:
+            st = robot.world.state
+            at_fault.append((ev.t_s, st.x_m, st.y_m, abs(robot.world.true_speeds()[0])))
+
+    robot.faults.listener = on_fault
     await robot.start()
     watch = _Watch(robot)
     clients: list[MccClient] = []
@@ -218,11 +229,13 @@ async def measure_case(case: FaultCase, time_scale: float = DEFAULT_TIME_SCALE) 
         if silent:  # our own keep-alive, which the fault stops
             pinger = asyncio.create_task(_keepalive(client, 0.25 / time_scale))
         await client.set_mode(Mode.AUTO)
-        if not await watch.until(lambda: watch.t >= FAULT_AT_S, FAULT_AT_S + 5.0):
-            raise RuntimeError(f"{case.name}: the robot clock never reached {FAULT_AT_S} s")
+        if not await watch.until(lambda: watch.t >= at_s, at_s + 5.0):
+            raise RuntimeError(f"{case.name}: the robot clock never reached {at_s} s")
         t_fault = watch.t
         x0, y0 = watch.xy()
         v0 = watch.speed()
+        if at_fault:  # a [faults] entry: the injector's own instant
+            t_fault, x0, y0, v0 = at_fault[0]
         base = robot.base_emulator.base
         if case.action == "bumper":
             base.bumpers = (True, False)

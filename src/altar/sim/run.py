@@ -23,6 +23,7 @@ from altar.geo import compass_deg_to_heading_rad
 from altar.guidance.registry import make_controller
 from altar.planning.route import Route, RouteParams
 from altar.planning.segments import effective_radius_m
+from altar.sim.faults import Faults
 from altar.sim.scenario import Scenario
 from altar.sim.trajectory import Trajectory
 from altar.sim.world import DYNAMICS_DT_S, World
@@ -84,7 +85,10 @@ def simulate(
     it runs on the robot's clock (offset and stepped as the scenario says), never the true time.
     The estimator: `estimator_factory` if given, else the one named by `estimator` ("fusion",
     "passthrough"), else `[robot].estimator`, else the controller's own (estimation/select.py).
+    `[faults]`: only the measurement-level ones (silences, the base's feedback lost) have a
+    meaning here; any other raises FaultError (a ValueError) naming it.
     """
+    faults = scenario.faults.measurement_level()
     name = controller or scenario.controller
     robot_params = replace(params, wheel_factor=scenario.configured_wheel_factor)
     if estimator_factory is None:
@@ -126,7 +130,7 @@ def simulate(
         t = world.t
         v, omega = world.true_speeds()
         if step_no % CONTROL_EVERY_STEPS == 0 and not ended:
-            out = _control_cycle(world, chain, world.robot_time(t), wheel_factor)
+            out = _control_cycle(world, chain, world.robot_time(t), wheel_factor, faults)
             world.set_robot_command(out.v_mps, out.omega_radps, wheel_factor)
             segment, mode = out.segment_index, out.mode
             if record_aims:
@@ -188,13 +192,23 @@ def simulate(
 
 
 def feed_measurements(
-    world: World, chain: OnboardChain, wheel_factor: float, *, odometry: bool = True
+    world: World,
+    chain: OnboardChain,
+    wheel_factor: float,
+    *,
+    odometry: bool = True,
+    faults: Faults | None = None,
 ) -> None:
     """Hand the chain what has arrived since the last cycle: fixes, compass readings, odometry
     (converted with the robot's configured wheel factor). Arrivals are stamped by the robot's
-    clock; a fix carries its GPS time (the sentence's UTC), which the chain places itself."""
+    clock; a fix carries its GPS time (the sentence's UTC), which the chain places itself.
+    `faults` (measurement level, on the robot clock): what arrives during a GPS or compass
+    silence, and the odometry while the base's feedback is lost, never reaches the chain."""
     clock = world.robot_time
+    f = faults if faults is not None else Faults()
     for fix in world.pop_gps():
+        if f.active("gps", "silence", clock(fix.t_arrival_s)):
+            continue
         chain.on_position(
             PositionMeasurement(
                 fix.t_fix_s,
@@ -209,10 +223,14 @@ def feed_measurements(
         )
     for r in world.pop_compass():
         t_r = clock(r.t_s)
+        if f.active("compass", "silence", t_r):
+            continue
         chain.on_heading(HeadingMeasurement(t_r, compass_deg_to_heading_rad(r.heading_deg)), t_r)
     if odometry:
         odo = world.odometry()
         t_o = clock(odo.t_s)
+        if f.active("base", "loss", t_o):
+            return
         chain.on_odometry(
             OdometryMeasurement(
                 t_o, odo.v_left_base_mps * wheel_factor, odo.v_right_base_mps * wheel_factor
@@ -221,8 +239,10 @@ def feed_measurements(
         )
 
 
-def _control_cycle(world: World, chain: OnboardChain, t: float, wheel_factor: float) -> ChainOutput:
-    feed_measurements(world, chain, wheel_factor)
+def _control_cycle(
+    world: World, chain: OnboardChain, t: float, wheel_factor: float, faults: Faults
+) -> ChainOutput:
+    feed_measurements(world, chain, wheel_factor, faults=faults)
     return chain.step(t)
 
 
