@@ -1,6 +1,6 @@
 """`altar world` in a process of its own, `altar robot --config` against it in another: the robot
 runs as on hardware, and a robot killed while driving is stopped by the base's own watchdog; a
-robot started again finds the same devices."""
+robot started again finds the same devices; the world's [faults] reach it (a base reboot)."""
 
 from __future__ import annotations
 
@@ -12,13 +12,18 @@ import sys
 import tomllib
 from pathlib import Path
 
-from altar.client import MccClient
+from altar.client import CommandRefused, MccClient
 from altar.protocol import DifferentialStatus, Mode, PoseStatus, SensorId
 
 SCENARIO = """
 name = "world-process"
 origin = { lat = 57.0147, lon = 9.986 }
 waypoints = [[0.0, 0.0], [30.0, 0.0]]
+
+[[faults.base]]          # the base reboots while the second robot runs
+kind = "reboot"
+at_s = 10.0
+for_s = 1.0
 """
 #: Wall seconds any one step may take on a loaded machine before the test gives up.
 STEP_S = 30.0
@@ -124,6 +129,20 @@ def test_a_killed_robot_is_stopped_by_the_base_watchdog_and_a_new_one_finds_the_
             stopped = await _first(c2, DifferentialStatus, lambda d: abs(d.linear_mps) < 0.01)
             assert abs(stopped.linear_mps) < 0.01
             assert await c2.get_mode() == Mode.MANUAL
+            # The world's [faults]: the base reboots; the robot reports it (0x06) and, having
+            # read the new base again, gets its statuses back by itself.
+            errors = c2.system_errors()
+            while await asyncio.wait_for(anext(errors), STEP_S) != 0x06:
+                pass
+            # The fresh base has no subscriptions: motion reported means they were made again.
+            for _ in range(400):
+                with contextlib.suppress(CommandRefused):
+                    await c2.drive(0.8, 0.0)
+                d = await _first(c2, DifferentialStatus)
+                if d.linear_mps > 0.5:
+                    break
+            else:
+                raise AssertionError("no motion reported after the base rebooted")
             await c2.close()
             await _kill(robot2, signal.SIGTERM)
             assert robot2.returncode == 0

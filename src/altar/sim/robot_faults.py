@@ -88,6 +88,7 @@ CASES: tuple[FaultCase, ...] = (
         {"pct": 100.0, "direction": "from_base"},
     ),
     FaultCase("base UDP loss 30 %", 6.0, "base", "loss", {"pct": 30.0}),
+    FaultCase("base UDP delay 0.05 s", 6.0, "base", "delay", {"delay_s": 0.05}),
     FaultCase("base UDP delay 0.2 s", 6.0, "base", "delay", {"delay_s": 0.2}),
     FaultCase("base UDP duplication 30 %", 6.0, "base", "duplicate", {"pct": 30.0}),
     FaultCase("base UDP reorder 30 %", 6.0, "base", "reorder", {"pct": 30.0}),
@@ -304,8 +305,16 @@ async def measure_case(
             except CommandRefused as e:
                 resume = f"Set mode 1 refused: {e}"
             else:
+                t_resume = watch.t
                 drove = await watch.until(lambda: watch.speed() > 0.5, 8.0)
-                resume = "Set mode 1 resumes" if drove else "Set mode 1 accepted, no motion"
+                again = sorted({c for t, c in watch.errors if t >= t_resume})
+                if drove:
+                    resume = "Set mode 1 resumes"
+                elif again:
+                    codes_again = " ".join(f"0x{c:02x}" for c in again)
+                    resume = f"Set mode 1 accepted, stops again at once ({codes_again})"
+                else:
+                    resume = "Set mode 1 accepted, no motion"
         codes: list[int] = []
         detection: float | None = None
         horizon = (t_stop if t_stop is not None else t_end) + 1.0
@@ -345,7 +354,7 @@ ARDUPILOT: dict[str, str] = {
     "GPS": "EKF failsafe: variance above `FS_EKF_THRESH` (0.8) for 1 s → `FS_EKF_ACTION` (Hold)",
     "GPS falls to RTK float": "none specific (only the EKF variance check)",
     "compass": "the same EKF failsafe (compass variance)",
-    "base": "main-loop lockup disarms after 0.2 s (no motor-feedback failsafe)",
+    "base UDP loss 100 %": "main-loop lockup disarms after 0.2 s (no motor-feedback failsafe)",
     "MCC": "GCS failsafe `FS_GCS_ENABLE` after `FS_TIMEOUT` (1.5 s) → `FS_ACTION` (Hold/RTL)",
     "bumper pressed": "no bumper input (proximity avoidance only)",
     "battery low (hold)": "`BATT_LOW_VOLT` for `BATT_LOW_TIMER` (10 s) → `BATT_FS_LOW_ACT`",
@@ -356,7 +365,9 @@ ARDUPILOT: dict[str, str] = {
 def ardupilot_for(name: str) -> str:
     if name in ARDUPILOT:
         return ARDUPILOT[name]
-    for prefix in ("GPS", "compass", "MCC", "base"):
+    if name.startswith(("base feedback lost", "base reboot")):
+        return ARDUPILOT["base UDP loss 100 %"]
+    for prefix in ("GPS", "compass", "MCC"):
         if name.startswith(prefix) and not name.startswith("MCC Abort"):
             return ARDUPILOT[prefix]
     return "–"
