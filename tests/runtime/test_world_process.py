@@ -161,3 +161,33 @@ def test_a_killed_robot_is_stopped_by_the_base_watchdog_and_a_new_one_finds_the_
         return pose
 
     asyncio.run(main())
+
+
+def test_bad_world_arguments_are_one_line_and_exit_2(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import pytest
+
+    from altar.cli import main
+
+    good = tmp_path / "ok.toml"
+    good.write_text(SCENARIO, encoding="utf-8")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        SCENARIO.replace('kind = "reboot"', 'kind = "reboot"\npct = 3'), encoding="utf-8"
+    )
+    cases = [
+        (["--scenario", str(tmp_path / "none.toml"), "--robot-toml", str(tmp_path / "o.toml")],
+         "cannot read"),
+        (["--scenario", str(bad), "--robot-toml", str(tmp_path / "o.toml")],
+         "faults.base[0].pct"),
+        (["--scenario", str(good), "--robot-toml", str(tmp_path / "no" / "o.toml")],
+         "no directory"),
+        (["--scenario", str(good), "--robot-toml", str(tmp_path)], "is a directory"),
+    ]  # fmt: skip
+    for args, text in cases:
+        assert main(["world", *args]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and text in err, err
+    with pytest.raises(SystemExit) as e:
+        main(["world", "--scenario", str(good), "--robot-toml", "o.toml", "--base-port", "99999"])
+    assert e.value.code == 2
+    assert not (tmp_path / "o.toml").exists()

@@ -105,6 +105,9 @@ def run(args: argparse.Namespace) -> int:
             f"altar world: --robot-toml {out}: there is no directory {out.parent}", file=sys.stderr
         )
         return 2
+    if out.is_dir():
+        print(f"altar world: --robot-toml {out}: is a directory", file=sys.stderr)
+        return 2
     devices = Path(args.devices) if args.devices else out.parent
     if not devices.is_dir():
         print(f"altar world: --devices {devices}: not a directory", file=sys.stderr)
@@ -113,8 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 async def _serve(args: argparse.Namespace, scenario: Any, out: Path, devices: Path) -> int:
-    from altar.estimation.calibration import CompassCalibration, dump_calibration
-    from altar.sim.world_host import WorldHost, utc_time_of_day_s, write_atomically
+    from altar.sim.world_host import WorldHost, utc_time_of_day_s
 
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -129,27 +131,39 @@ async def _serve(args: argparse.Namespace, scenario: Any, out: Path, devices: Pa
         await host.stop()
         return 1
     try:
-        calibration = None
-        if args.calibrated:
-            cal = CompassCalibration(
-                heading_offset_deg=scenario.sensors.mag_mount_deg,
-                source="altar world --calibrated (world truth)",
-            )
-            path = out.parent / "calibration.toml"
-            write_atomically(path, dump_calibration(cal))
-            calibration = path.name
-        write_atomically(out, host.robot_toml(args.mcc_listen, calibration))
-        bh, bp = host.base_address
-        gps, compass = host.gps, host.compass
-        print(f"altar world: GPS (MB100) on {gps.link_path} -> {gps.link.slave_name}")
-        print(f"altar world: compass (OS5000) on {compass.link_path} -> {compass.link.slave_name}")
-        print(f"altar world: robuBOX on udp {bh}:{bp}")
-        if scenario.faults:
-            for f in scenario.faults.all:
-                print(f"altar world: fault scheduled: {f.describe()}")
-        print(f"altar world: robot.toml written to {out}", flush=True)
-        print(f"altar world: now run: altar robot --config {out}", file=sys.stderr, flush=True)
-        await stop.wait()
-        return 0
+        return await _publish(args, scenario, out, host, stop)
+    except OSError as e:
+        print(f"altar world: cannot write {e.filename or out}: {e.strerror or e}", file=sys.stderr)
+        return 2
     finally:
         await host.stop()
+
+
+async def _publish(
+    args: argparse.Namespace, scenario: Any, out: Path, host: Any, stop: asyncio.Event
+) -> int:
+    from altar.estimation.calibration import CompassCalibration, dump_calibration
+    from altar.sim.world_host import write_atomically
+
+    calibration = None
+    if args.calibrated:
+        cal = CompassCalibration(
+            heading_offset_deg=scenario.sensors.mag_mount_deg,
+            source="altar world --calibrated (world truth)",
+        )
+        path = out.parent / "calibration.toml"
+        write_atomically(path, dump_calibration(cal))
+        calibration = path.name
+    write_atomically(out, host.robot_toml(args.mcc_listen, calibration))
+    bh, bp = host.base_address
+    gps, compass = host.gps, host.compass
+    print(f"altar world: GPS (MB100) on {gps.link_path} -> {gps.link.slave_name}")
+    print(f"altar world: compass (OS5000) on {compass.link_path} -> {compass.link.slave_name}")
+    print(f"altar world: robuBOX on udp {bh}:{bp}")
+    if scenario.faults:
+        for f in scenario.faults.all:
+            print(f"altar world: fault scheduled: {f.describe()}")
+    print(f"altar world: robot.toml written to {out}", flush=True)
+    print(f"altar world: now run: altar robot --config {out}", file=sys.stderr, flush=True)
+    await stop.wait()
+    return 0
