@@ -91,6 +91,11 @@ def test_every_kind_parses_with_its_keys() -> None:
             "no meaning",
         ),
         ({"base": [{"kind": "reboot", "at_s": True, "for_s": 1}]}, "faults.base[0].at_s", ""),
+        (
+            {"gps": [{"kind": "silence", "at_s": 1, "for_s": 2, "every_s": 2}]},
+            "faults.gps[0].every_s",
+            "> for_s",
+        ),
     ],
 )
 def test_bad_faults_name_the_key(faults: Any, key: str, problem: str) -> None:
@@ -126,6 +131,15 @@ def test_any_faults_table_parses_or_names_its_bad_key(data: dict[str, Any]) -> N
         return
     for x in f.all:
         assert math.isfinite(x.at_s) and x.for_s > 0 and x.kind in KINDS[x.device]
+
+
+def test_a_periodic_fault_comes_back_every_period() -> None:
+    (f,) = parse_faults(
+        {"compass": [{"kind": "silence", "at_s": 10, "for_s": 1, "every_s": 5}]}
+    ).compass
+    on = [t for t in (9.9, 10.0, 10.9, 11.0, 14.9, 15.0, 15.99, 16.0, 1000.5) if f.active(t)]
+    assert on == [10.0, 10.9, 15.0, 15.99, 1000.5]
+    assert "every 5 s" in f.describe()
 
 
 def test_altar_sim_applies_a_gps_silence_and_stops_after_the_bridge() -> None:

@@ -75,11 +75,9 @@ def test_a_stalled_link_holds_the_robot_and_the_mcc_resumes_it() -> None:
     async def body(robot: SimulatedRobot, proxy: MccLinkProxy, errors: list) -> None:  # type: ignore[type-arg]
         c = await _drive_through(robot, proxy)
         proxy.stall()
-        t_stall = robot.world.t
+        # Lost after the link timeout (wall time in the runtime, so no robot-time bound here:
+        # a loaded machine slows the robot's clock, not the wall).
         await _until(lambda: any(code == 0x08 for _, code in errors))
-        t_err = next(t for t, code in errors if code == 0x08)
-        # Lost after the link timeout (robot time; the last keep-alive went just before).
-        assert LINK_TIMEOUT_ROBOT_S - 0.5 <= t_err - t_stall <= LINK_TIMEOUT_ROBOT_S + 0.5
         await _until(lambda: _speed(robot) < 0.01)
         assert robot.runtime.controller.mode == Mode.MANUAL
         proxy.resume()  # what was held arrives now; the robot answers again

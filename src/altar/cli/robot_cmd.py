@@ -407,6 +407,8 @@ async def _serve(robot: Any) -> int:
         await robot.stop()
         return 1
     print(f"altar robot: MCC port open on {robot.options.listen_host}:{robot.port}", flush=True)
+    for f in robot.options.scenario.faults.all:
+        print(f"altar robot: fault scheduled: {f.describe()}", flush=True)
     mavlink = robot.runtime.mavlink
     if mavlink is not None:
         where = ", ".join(f"{k}:{h}:{p}" for k, h, p in mavlink.addresses)

@@ -32,7 +32,7 @@ MEASUREMENT_KINDS: dict[str, tuple[str, ...]] = {
     "compass": ("silence",),
     "base": ("loss",),
 }
-_KEYS = {"kind", "at_s", "for_s", "pct", "delay_s", "direction"}
+_KEYS = {"kind", "at_s", "for_s", "every_s", "pct", "delay_s", "direction"}
 
 
 class FaultError(ValueError):
@@ -46,7 +46,8 @@ class FaultError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class Fault:
-    """One fault of `device`, active for robot times in [at_s, at_s + for_s)."""
+    """One fault of `device`, active for robot times in [at_s, at_s + for_s), and again every
+    `every_s` after that when it is given (a periodic fault, for soaks)."""
 
     device: str
     kind: str
@@ -59,9 +60,12 @@ class Fault:
     direction: str = "both"
     #: Its index in the file's list (for messages).
     index: int = 0
+    #: Repeat period (s); None: once.
+    every_s: float | None = None
 
     @property
     def end_s(self) -> float:
+        """The end of its first occurrence."""
         return self.at_s + self.for_s
 
     @property
@@ -69,7 +73,11 @@ class Fault:
         return f"faults.{self.device}[{self.index}]"
 
     def active(self, t_s: float) -> bool:
-        return self.at_s <= t_s < self.end_s
+        if t_s < self.at_s:
+            return False
+        if self.every_s is None:
+            return t_s < self.end_s
+        return (t_s - self.at_s) % self.every_s < self.for_s
 
     def describe(self) -> str:
         what = f"{self.device} {self.kind}"
@@ -79,7 +87,8 @@ class Fault:
             what += f" {self.delay_s:g} s"
         if self.device == "base" and self.kind != "reboot" and self.direction != "both":
             what += f" ({self.direction.replace('_', ' ')})"
-        return f"{what} at {self.at_s:g} s for {self.for_s:g} s"
+        every = "" if self.every_s is None else f", every {self.every_s:g} s"
+        return f"{what} at {self.at_s:g} s for {self.for_s:g} s{every}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +170,11 @@ def _fault(device: str, i: int, entry: Any) -> Fault:
     at = _number(entry["at_s"], f"{name}.at_s", lambda v: v >= 0.0, "≥ 0 (robot seconds)")
     dur = _number(entry["for_s"], f"{name}.for_s", lambda v: v > 0.0, "> 0 s")
     pct, delay, direction = 0.0, 0.0, "both"
+    every: float | None = None
+    if "every_s" in entry:
+        every = _number(
+            entry["every_s"], f"{name}.every_s", lambda v: v > dur, f"> for_s ({dur:g} s)"
+        )
     needs = {"loss": "pct", "duplicate": "pct", "reorder": "pct", "delay": "delay_s"}
     wanted = needs.get(kind) if device == "base" else None
     for k in ("pct", "delay_s", "direction"):
@@ -181,7 +195,7 @@ def _fault(device: str, i: int, entry: Any) -> Fault:
             raise FaultError(
                 f"{name}.direction", f"must be one of {', '.join(DIRECTIONS)}, got {direction!r}"
             )
-    return Fault(device, str(kind), at, dur, pct, delay, str(direction), i)
+    return Fault(device, str(kind), at, dur, pct, delay, str(direction), i, every)
 
 
 __all__ = [
