@@ -264,3 +264,20 @@ def test_the_lead_world_satisfies_the_model_api() -> None:
     v_true, _ = world.true_speeds()
     assert v_true > 1.0  # base 1.0 m/s = true 1.3 m/s, still accelerating at 2.12 m/s²
     assert base.current[0] == pytest.approx(v_true / 1.3, rel=1e-6)
+
+
+def test_the_emulator_can_forget_the_subscriptions_of_a_silent_client() -> None:
+    from altar.pure import DifferentialCommand
+
+    base = make(forget_silent_after_s=2.0)
+    ask(base, Subscribe(6, 5).encode(), 0.0, addr=A)
+    ask(base, Subscribe(6, 5).encode(), 0.0, addr=B)
+    for k in range(1, 40):  # B keeps commanding, A is dead
+        base.handle(DifferentialCommand(0.0, 0.0).encode(), B, k * 0.1)
+        base.tick(k * 0.1)
+    assert base.subscriptions(A) == {} and base.subscriptions(B) == {6: 5}
+    assert base.forgotten_clients == 1
+    kept = make()  # by default, as the manual reads: kept for ever
+    ask(kept, Subscribe(6, 5).encode(), 0.0, addr=A)
+    run(kept, 0.0, 10.0, 0.1)
+    assert kept.subscriptions(A) == {6: 5}

@@ -156,8 +156,16 @@ class BaseConfig:
     #: Slow drain: about 2.8 h from full to empty.
     battery_drain_pct_per_s: float = 0.01
     layout: StatusLayout = field(default_factory=StatusLayout)
+    #: Emulator only (the real base's behaviour is not documented): drop the subscriptions of a
+    #: client silent for this long (s), so a world that outlives many killed runtimes does not
+    #: stream statuses to their dead ports forever. None: keep them, as the manual reads.
+    forget_silent_after_s: float | None = None
 
     def __post_init__(self) -> None:
+        if self.forget_silent_after_s is not None and not self.forget_silent_after_s > 0.0:
+            raise ValueError(
+                f"BaseConfig.forget_silent_after_s must be > 0, got {self.forget_silent_after_s!r}"
+            )
         checks = {
             "wheel_factor": self.wheel_factor > 0.0,
             "watchdog_s": self.watchdog_s > 0.0,
@@ -279,6 +287,8 @@ class RobuboxBase:
         self._last_tick_s: float | None = None
         self._last_model_t: float | None = model.t
         self._battery_pct = self.config.battery_start_pct
+        self._heard: dict[Addr, float] = {}
+        self.forgotten_clients = 0
 
     # --- observation -------------------------------------------------------------------
     @property
@@ -324,6 +334,7 @@ class RobuboxBase:
     # --- inputs ------------------------------------------------------------------------
     def handle(self, data: bytes, addr: Addr, now_s: float) -> Outgoing:
         """One datagram from `addr`; returns the replies (to the request's source address)."""
+        self._heard[addr] = now_s
         try:
             msg = decode_client(data, self.config.layout)
         except PureDecodeError:
@@ -354,6 +365,7 @@ class RobuboxBase:
             if self._target != (0.0, 0.0):  # a stop, not the silence after a zero command
                 self.counters.watchdog_stops += 1
                 self._set_target((0.0, 0.0))
+        self._forget_silent(now_s)
         out: Outgoing = []
         for service, subs in self._subs.items():
             for addr, sub in subs.items():
@@ -368,6 +380,17 @@ class RobuboxBase:
         return out
 
     # --- internals ---------------------------------------------------------------------
+    def _forget_silent(self, now_s: float) -> None:
+        limit = self.config.forget_silent_after_s
+        if limit is None:
+            return
+        silent = [a for a, t in self._heard.items() if now_s - t > limit]
+        for addr in silent:
+            del self._heard[addr]
+            for subs in self._subs.values():
+                subs.pop(addr, None)
+            self.forgotten_clients += 1
+
     def _set_target(self, target: tuple[float, float]) -> None:
         self._target = target
         k = self.config.wheel_factor

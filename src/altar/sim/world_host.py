@@ -29,6 +29,8 @@ log = logging.getLogger(__name__)
 
 #: How often the world is advanced to the wall clock (s).
 TICK_S = 0.01
+#: A runtime killed long ago no longer gets statuses (see BaseConfig.forget_silent_after_s).
+FORGET_SILENT_CLIENTS_S = 30.0
 #: The MCC listen address written into the robot.toml by default (the robot's own default).
 DEFAULT_LISTEN = "127.0.0.1:7310"
 
@@ -133,7 +135,10 @@ class WorldHost:
             EmulatorConfig(
                 host=base_host,
                 port=base_port,
-                base=BaseConfig(wheel_factor=scenario.vehicle.wheel_factor),
+                base=BaseConfig(
+                    wheel_factor=scenario.vehicle.wheel_factor,
+                    forget_silent_after_s=FORGET_SILENT_CLIENTS_S,
+                ),
             ),
             model=self.world,
             clock=lambda: self.world.t,
