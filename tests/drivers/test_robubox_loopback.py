@@ -332,21 +332,37 @@ def test_link_impairments_lose_duplicate_and_reorder_datagrams() -> None:
 
 
 def test_command_is_re_sent_so_the_watchdog_never_fires_while_driving() -> None:
-    stamps: list[float] = []
+    """On a stepped robot clock: set once, then silence from the caller for 1.65 s; each step
+    past the 0.1 s period must bring the re-sent command (a condition, not a sleep)."""
 
-    async def body(emu: RobuboxEmulator, d: RobuboxDriver, events: list[BaseEvent]) -> None:
+    async def main() -> None:
+        clock = SteppedClock()
+        emu = RobuboxEmulator(EmulatorConfig(port=0), clock=clock)
+        stamps: list[float] = []
         emu.tap = lambda data, addr: (
             stamps.append(emu.now()) if data[:3] == b"\xff\x06\x00" else None
         )
-        d.set_command(1.0, 0.0)  # once, then silence from the caller for 3 s
-        await asyncio.sleep(1.5)
-        assert emu.base.counters.watchdog_stops == 0
-        assert emu.base.target == pytest.approx((1.0 / K, 0.0))
-        gaps = [b - a for a, b in itertools.pairwise(stamps)]
-        assert len(gaps) >= 10
-        assert max(gaps) <= 0.5  # the issue's bound; the driver's period is 0.1 s
+        await emu.start()
+        host, port = emu.address
+        d = RobuboxDriver(RobuboxConfig(host=host, port=port, local_host="127.0.0.1"), clock=clock)
+        try:
+            await asyncio.wait_for(d.start(), 10.0)
+            d.set_command(1.0, 0.0)
+            await wait_until(lambda: emu.base.target == pytest.approx((1.0 / K, 0.0)), 10.0)
+            for _ in range(15):
+                n = len(stamps)
+                clock.step(11)  # just past the driver's 0.1 s command period
+                await wait_until(lambda n=n: len(stamps) > n, 10.0)  # type: ignore[misc]
+            assert emu.base.counters.watchdog_stops == 0
+            assert emu.base.target == pytest.approx((1.0 / K, 0.0))
+            gaps = [b - a for a, b in itertools.pairwise(stamps[-15:])]
+            assert len(gaps) == 14
+            assert max(gaps) <= 0.5  # the issue's bound; the driver's period is 0.1 s
+        finally:
+            await d.stop()
+            await emu.stop()
 
-    run_pair(body)
+    asyncio.run(main())
 
 
 def test_limits_clamp_and_shutdown_stops_the_base() -> None:
