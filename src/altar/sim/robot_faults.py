@@ -319,9 +319,11 @@ async def measure_case(
         detection: float | None = None
         horizon = (t_stop if t_stop is not None else t_end) + 1.0
         for t, code in watch.errors:
-            if t_fault - 1e-6 <= t <= horizon:
+            # The world steps in 10 ms and may be up to 5 ms ahead of the robot's clock, which
+            # stamps the errors: an error in the same instant may carry a stamp just before.
+            if t_fault - 0.01 <= t <= horizon:
                 if detection is None:
-                    detection = t - t_fault
+                    detection = max(0.0, t - t_fault)
                 if code not in codes:
                     codes.append(code)
         distance = None if t_stop is None else math.hypot(stop_xy[0] - x0, stop_xy[1] - y0)
