@@ -117,6 +117,12 @@ class RobotFaultFigure:
     moved_by_itself: bool
     #: Set mode 1 after the fault: accepted (and the vehicle drove), or the refusal.
     mcc_resume: str
+    #: Each code's first time after the fault (robot s).
+    code_times: tuple[tuple[int, float], ...] = ()
+
+    def after(self, code: int) -> float | None:
+        """When `code` was first sent after the fault (robot s), None if never."""
+        return next((t for c, t in self.code_times if c == code), None)
 
 
 def scenario_for(case: FaultCase, at_s: float = FAULT_AT_S) -> Scenario:
@@ -316,6 +322,7 @@ async def measure_case(
                 else:
                     resume = "Set mode 1 accepted, no motion"
         codes: list[int] = []
+        times: list[tuple[int, float]] = []
         detection: float | None = None
         horizon = (t_stop if t_stop is not None else t_end) + 1.0
         for t, code in watch.errors:
@@ -326,6 +333,7 @@ async def measure_case(
                     detection = max(0.0, t - t_fault)
                 if code not in codes:
                     codes.append(code)
+                    times.append((code, max(0.0, t - t_fault)))
         distance = None if t_stop is None else math.hypot(stop_xy[0] - x0, stop_xy[1] - y0)
         return RobotFaultFigure(
             case.name,
@@ -337,6 +345,7 @@ async def measure_case(
             data_back,
             moved,
             resume,
+            tuple(times),
         )
     finally:
         if pinger is not None:
