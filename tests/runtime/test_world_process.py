@@ -174,7 +174,10 @@ def test_bad_world_arguments_are_one_line_and_exit_2(tmp_path: Path, capsys) -> 
     bad.write_text(
         SCENARIO.replace('kind = "reboot"', 'kind = "reboot"\npct = 3'), encoding="utf-8"
     )
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00")
     cases = [
+        (["--scenario", str(binary), "--robot-toml", str(tmp_path / "o.toml")], "not UTF-8"),
         (["--scenario", str(tmp_path / "none.toml"), "--robot-toml", str(tmp_path / "o.toml")],
          "cannot read"),
         (["--scenario", str(bad), "--robot-toml", str(tmp_path / "o.toml")],
