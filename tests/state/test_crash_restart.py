@@ -1,4 +1,4 @@
-"""Kill `altar robot` (SIGKILL) at 5 seeded random moments while its world keeps running in a
+"""Kill `altar robot` (SIGKILL) at 5 seeded random moments while `altar world` keeps running in a
 process of its own; every restart keeps the route and cursor, stands in mode 2 with 0x09, and
 resumes from the kept cursor when set to auto (altar.mission.killtest; `make soak` runs 50)."""
 

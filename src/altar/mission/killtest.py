@@ -1,9 +1,10 @@
 """The crash test: SIGKILL `altar robot` at random moments while its world keeps running, start it
 again, and check what it kept (docs/runtime.md, "Persistent state").
 
-A scripted MCC, not part of the runtime. The world — the simulated devices behind their byte-level
-emulators, the robuBOX's 1 s watchdog included — runs in a process of its own and outlives every
-robot. Each robot is `altar robot --config ROBOT.toml --state DIR`; each session of the MCC:
+A scripted MCC, not part of the runtime. The world — `altar world`: the simulated devices behind
+their byte-level emulators, the robuBOX's 1 s watchdog included — runs in a process of its own
+and outlives every robot. Each robot is `altar robot --config ROBOT.toml --state DIR`; each
+session of the MCC:
 
 1. after a restart, checks the robot came back as the contract says: system error 0x09 before any
    answer, mode 2, standing, the route a prefix of the one sent (at least every waypoint whose
@@ -74,26 +75,6 @@ def scenario_toml() -> str:
         f"[origin]\nlat = {ORIGIN[0]}\nlon = {ORIGIN[1]}\n"
         "[start]\nx = 0.0\ny = 0.0\nheading_deg = 0.0\n"
     )
-
-
-# Until `altar world` is on main: the world and its emulators in a process of their own.
-_WORLD = """
-import asyncio, signal, sys
-from pathlib import Path
-from altar.sim.emulated_hardware import emulated_hardware
-from altar.sim.scenario import load_scenario
-from altar.sim.world import World
-
-async def main(directory, scenario):
-    world = World(load_scenario(scenario))
-    stop = asyncio.Event()
-    asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, stop.set)
-    async with emulated_hardware(world, Path(directory)) as hw:
-        print("ready", hw.config, flush=True)
-        await stop.wait()
-
-asyncio.run(main(sys.argv[1], sys.argv[2]))
-"""
 
 
 @dataclass(slots=True)
@@ -176,24 +157,35 @@ class _Robot:
 
 
 async def _world(workdir: Path) -> tuple[asyncio.subprocess.Process, Path]:
+    """`altar world` on the kill test's scenario, until SIGTERM: (the process, its robot.toml)."""
     scenario = workdir / "world.toml"
     scenario.write_text(scenario_toml(), encoding="utf-8")
     devices = workdir / "devices"
     devices.mkdir(exist_ok=True)
+    config = devices / "robot.toml"
     proc = await asyncio.create_subprocess_exec(
         sys.executable,
-        "-c",
-        _WORLD,
-        str(devices),
+        "-m",
+        "altar",
+        "world",
+        "--scenario",
         str(scenario),
+        "--robot-toml",
+        str(config),
+        "--mcc-listen",
+        "127.0.0.1:0",
         stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.DEVNULL,
         start_new_session=True,
     )
     assert proc.stdout is not None
-    line = await asyncio.wait_for(proc.stdout.readline(), START_TIMEOUT_S)
-    if not line.startswith(b"ready"):
-        raise KillTestError(f"the world did not start: {line!r}")
-    return proc, Path(line.decode().split(" ", 1)[1].strip())
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while True:
+        line = await asyncio.wait_for(proc.stdout.readline(), max(0.1, deadline - time.monotonic()))
+        if not line:
+            raise KillTestError(f"altar world exited ({await proc.wait()}) before its robot.toml")
+        if b"robot.toml written to" in line:
+            return proc, config
 
 
 class _Session:
