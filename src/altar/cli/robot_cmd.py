@@ -17,6 +17,10 @@ from altar.tls import TlsError
 log = logging.getLogger("altar.robot")
 
 
+#: Where the MCC server listens unless told otherwise.
+DEFAULT_LISTEN = ("127.0.0.1", 7310)
+
+
 def _host_port(text: str) -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
@@ -57,9 +61,9 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--listen",
         type=_host_port,
-        default=("127.0.0.1", 7310),
+        default=None,
         metavar="HOST:PORT",
-        help="MCC listen address (default 127.0.0.1:7310)",
+        help="MCC listen address (default: robot.toml's with --config, else 127.0.0.1:7310)",
     )
     p.add_argument(
         "--log",
@@ -362,8 +366,8 @@ def run(args: argparse.Namespace) -> int:
     options = SimulatedRobotOptions(
         scenario=scenario,
         time_scale=args.time_scale,
-        listen_host=args.listen[0],
-        listen_port=args.listen[1],
+        listen_host=(args.listen or DEFAULT_LISTEN)[0],
+        listen_port=(args.listen or DEFAULT_LISTEN)[1],
         log_path=Path(args.log) if args.log else None,
         calibration_path=Path(args.calibration) if args.calibration else None,
         calibrated=args.calibrated,

@@ -44,7 +44,7 @@ def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) 
     runtime_config = config.runtime
     if args.controller:
         runtime_config = replace(runtime_config, controller=args.controller)
-    if args.listen != ("127.0.0.1", 7310):
+    if args.listen is not None:  # an explicit --listen wins over robot.toml, even the default
         runtime_config = replace(
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
         )
