@@ -267,7 +267,7 @@ async def _check_restart(s: _Session, m: _Mission, kill: int, report: KillTestRe
 async def _command(s: _Session, m: _Mission, rng: random.Random, report: KillTestReport) -> None:
     """Upload what is missing, set auto, drive; Clear + resend when finished. Until killed."""
     finished = m.acked >= 2 and m.cursor_seen >= m.acked - 1
-    if m.acked and (finished or rng.random() < 0.3):
+    if m.acked and (finished or rng.random() < 0.1):
         await _clear(s, m)
     while True:
         m.moment = "upload"
@@ -307,7 +307,7 @@ async def run_kill_test(
     kills: int,
     seed: int,
     progress: Callable[[str], None] | None = None,
-    max_delay_s: float = 4.0,
+    max_delay_s: float = 6.0,
 ) -> KillTestReport:
     """Kill `altar robot` `kills` times at seeded random moments; check every restart."""
     rng = random.Random(seed)
@@ -339,7 +339,7 @@ async def run_kill_test(
                 if k == kills:
                     break
                 # Some early (an upload, a clear, setting auto), most while driving.
-                delay = rng.uniform(0.0, 0.08) if rng.random() < 0.4 else rng.uniform(0.3, 4.0)
+                delay = rng.uniform(0.0, 0.08) if rng.random() < 0.4 else rng.uniform(0.3, 6.0)
                 delay = min(delay, max_delay_s)
                 driver = asyncio.create_task(_command(s, m, rng, report))
                 done, _ = await asyncio.wait({driver}, timeout=delay)
