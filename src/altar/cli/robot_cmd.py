@@ -293,11 +293,11 @@ DEFAULT_RECORD_MAX_MB = 100.0
 DEFAULT_RECORD_KEEP = 20
 
 
-def state_directory(args: argparse.Namespace) -> Path | None:
+def state_directory(args: argparse.Namespace, config_path: Path | None = None) -> Path | None:
     """The robot's state directory: --state, else (with --config) the configuration file's
     folder, else none (nothing is kept). ValueError if it names something else than a folder."""
     state = getattr(args, "state_dir", None)
-    config = getattr(args, "config", None)
+    config = config_path or getattr(args, "config", None)
     if state:
         d = Path(state)
         if d.exists() and not d.is_dir():
@@ -339,7 +339,7 @@ def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
             config_text = config_path.read_text(encoding="utf-8")
         except OSError:
             config_text = None  # load_robot_config reports it, naming the file
-    state = state_directory(args)
+    state = state_directory(args, config_path)
     if state is not None and path is None and not args.no_record:
         directory = state / LOGS_DIR  # the recordings live in the robot's state directory
         max_mb = DEFAULT_RECORD_MAX_MB if max_mb is None else max_mb
