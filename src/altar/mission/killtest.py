@@ -327,9 +327,8 @@ async def run_kill_test(
         for k in range(kills + 1):
             report.start_s.append(await robot.start())
             errors: list[int] = []
-            c = await MccClient.connect(
-                "127.0.0.1", robot.port, keepalive_s=None, on_system_error=errors.append
-            )
+            # The client's keepalive keeps the link watchdog (5 wall s) fed between commands.
+            c = await MccClient.connect("127.0.0.1", robot.port, on_system_error=errors.append)
             s = _Session(c, route, errors)
             try:
                 await c.subscribe(SensorId.GUIDANCE, hz=20)
@@ -353,7 +352,10 @@ async def run_kill_test(
                 report.kills += 1
                 report.moments[m.moment] = report.moments.get(m.moment, 0) + 1
                 if progress is not None:
-                    progress(f"kill {k + 1}/{kills} during {m.moment} after {delay:.2f} s")
+                    progress(
+                        f"kill {k + 1}/{kills} during {m.moment} after {delay:.2f} s "
+                        f"({m.acked} waypoints acknowledged, cursor seen on {m.cursor_seen})"
+                    )
             finally:
                 s.close()
                 with contextlib.suppress(Exception):
