@@ -12,6 +12,7 @@ import argparse
 import asyncio
 import contextlib
 import io
+import signal
 import sys
 import tempfile
 from collections.abc import Callable
@@ -127,6 +128,11 @@ def main(argv: list[str] | None = None) -> int:
 
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
+
+    def interrupted(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt  # so the harnesses stop their world and robot processes
+
+    signal.signal(signal.SIGTERM, interrupted)
 
     ok = True
     if a.only != "kills":

@@ -15,8 +15,8 @@ def test_five_kills_at_random_moments_keep_the_mission(tmp_path):
     moments: list[str] = []
     report = asyncio.run(run_kill_test(tmp_path, kills=5, seed=SEED, progress=moments.append))
     assert report.kills == 5 and report.restarts_checked == 5, moments
-    # The seed puts kills both into an upload and into driving (the kept cursor moved).
-    assert report.segments_driven > 0, report
+    # Some kills follow a segment change: kept cursors past the first segment were checked.
+    assert any(cursor > 0 for _, cursor in report.kept), report
     assert sum(report.moments.values()) == 5
     # Then a truncated state file: the previous good copy, 0x09, a log line; none: exit 2.
     assert report.garbled_checked

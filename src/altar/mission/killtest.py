@@ -295,6 +295,20 @@ async def _command(s: _Session, m: _Mission, rng: random.Random, report: KillTes
         await _clear(s, m)
 
 
+async def _segment_change(driver: asyncio.Task[None], m: _Mission) -> None:
+    """Until the MCC sees the cursor move on (a bound, not a timing: a robot that does not drive
+    in auto within a minute fails)."""
+    start = m.cursor_seen
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while m.cursor_seen == start or m.moment != "driving":
+        if driver.done():
+            driver.result()
+            return
+        if time.monotonic() > deadline:
+            raise KillTestError(f"the cursor did not move on from segment {start} in auto")
+        await asyncio.sleep(0.01)
+
+
 async def _clear(s: _Session, m: _Mission) -> None:
     m.moment = "clear"
     m.clear_in_flight = True
@@ -337,10 +351,16 @@ async def run_kill_test(
                     await _check_restart(s, m, k, report)
                 if k == kills:
                     break
-                # Some early (an upload, a clear, setting auto), most while driving.
-                delay = rng.uniform(0.0, 0.08) if rng.random() < 0.4 else rng.uniform(0.3, 6.0)
-                delay = min(delay, max_delay_s)
+                # Some early (an upload, a clear, setting auto), some just after a segment
+                # change (the cursor's write), the others while driving.
+                draw = rng.random()
+                delay = rng.uniform(0.0, 0.08) if draw < 0.4 else rng.uniform(0.3, max_delay_s)
+                at_change = 0.4 <= draw < 0.7
+                if at_change:
+                    delay = rng.uniform(0.0, 0.1)
                 driver = asyncio.create_task(_command(s, m, rng, report))
+                if at_change:
+                    await _segment_change(driver, m)
                 done, _ = await asyncio.wait({driver}, timeout=delay)
                 if driver in done:
                     driver.result()  # a failed check ends the test with its own message
