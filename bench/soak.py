@@ -90,6 +90,8 @@ def kill_table(r: KillTestReport, seed: int) -> None:
             ["what the kills interrupted", moments_line(r)],
             ["segments driven across the kills", r.segments_driven],
             ["truncated state: previous copy, 0x09; no copy: exit 2", r.garbled_checked],
+            ["kills that waited for a segment change in vain", len(r.no_segment_change)],
+            ["  system errors of the stops before them", str(r.no_segment_change)[:60]],
             ["start to MCC port open, median (wall s)", median(r.start_s)],
             ["start to MCC port open, max (wall s)", max(r.start_s)],
         ],

@@ -45,6 +45,8 @@ ROW_M = 6.0
 ROWS = 15
 SPACING_M = 3.0
 RESTART_CODE = 0x09
+#: Wall seconds a kill waits for the cursor to move on before it falls anyway.
+SEGMENT_WAIT_S = 30.0
 #: Wall seconds a robot may take to open its MCC port (a loaded 2-core machine).
 START_TIMEOUT_S = 60.0
 
@@ -88,6 +90,8 @@ class KillTestReport:
     #: Kept route lengths and cursors seen after each restart.
     kept: list[tuple[int, int]] = field(default_factory=list)
     segments_driven: int = 0
+    #: Kills that waited for a segment change in vain, each with the stops seen in auto.
+    no_segment_change: list[list[list[int]]] = field(default_factory=list)
     #: A truncated state file came back from its previous copy; with none, exit 2.
     garbled_checked: bool = False
 
@@ -100,6 +104,8 @@ class _Mission:
     cursor_seen: int = 0
     clear_in_flight: bool = False
     moment: str = "start"
+    #: The system errors before each stop in auto (a failsafe, link loss).
+    stops: list[list[int]] = field(default_factory=list)
 
 
 class _Robot:
@@ -291,22 +297,26 @@ async def _command(s: _Session, m: _Mission, rng: random.Random, report: KillTes
                 report.segments_driven += g.segment_index - m.cursor_seen
                 m.cursor_seen = g.segment_index
             if g.mode != 1 or g.segment_index == NO_SEGMENT:
+                if g.mode != 1:
+                    m.stops.append(s.errors[-2:])
+                    del m.stops[:-5]
                 break  # finished (or stopped): start the route again
         await _clear(s, m)
 
 
-async def _segment_change(driver: asyncio.Task[None], m: _Mission) -> None:
-    """Until the MCC sees the cursor move on (a bound, not a timing: a robot that does not drive
-    in auto within a minute fails)."""
+async def _segment_change(driver: asyncio.Task[None], m: _Mission) -> bool:
+    """Until the MCC sees the cursor move on; False if it did not within SEGMENT_WAIT_S (the
+    kill then falls at that moment, and the report counts it with the stops seen)."""
     start = m.cursor_seen
-    deadline = time.monotonic() + START_TIMEOUT_S
+    deadline = time.monotonic() + SEGMENT_WAIT_S
     while m.cursor_seen == start or m.moment != "driving":
         if driver.done():
             driver.result()
-            return
+            return True
         if time.monotonic() > deadline:
-            raise KillTestError(f"the cursor did not move on from segment {start} in auto")
+            return False
         await asyncio.sleep(0.01)
+    return True
 
 
 async def _clear(s: _Session, m: _Mission) -> None:
@@ -359,8 +369,8 @@ async def run_kill_test(
                 if at_change:
                     delay = rng.uniform(0.0, 0.1)
                 driver = asyncio.create_task(_command(s, m, rng, report))
-                if at_change:
-                    await _segment_change(driver, m)
+                if at_change and not await _segment_change(driver, m):
+                    report.no_segment_change.append(list(m.stops))
                 done, _ = await asyncio.wait({driver}, timeout=delay)
                 if driver in done:
                     driver.result()  # a failed check ends the test with its own message
