@@ -15,6 +15,8 @@ CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src
 
 # Field work (docs/field.md): the planner is core, its files, pictures and simulator glue shell.
 CORE += src/altar/field
+# The fleet supervisor (docs/fleet.md): pure and sans-IO, like the planner it cuts up.
+CORE += src/altar/fleet
 
 venv: $(STAMP)
 

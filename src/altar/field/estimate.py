@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from altar.field.plan import WORKING_KINDS
 from altar.guidance.default import PrecisionParams
 from altar.planning.corner import turn_speed
-from altar.planning.route import Route
+from altar.planning.route import Route, RouteParams
 from altar.vehicle.params import VehicleParams
 
 XY = tuple[float, float]
@@ -71,6 +71,41 @@ def estimate_time(
     speed_scale: float = 1.0,
 ) -> TimeEstimate:
     """Work time (row and headland segments) and turn time (turns and transits), seconds."""
+    vmax = PrecisionParams().limits.max_speed_mps * speed_scale
+    lengths, times = _profile(waypoints, vehicle, speed_scale)
+    work = turn_t = 0.0
+    for i, t in enumerate(times):
+        if i < len(kinds) and kinds[i] in WORKING_KINDS:
+            work += t
+        else:
+            turn_t += t
+    return TimeEstimate(sum(lengths), work, turn_t, vmax)
+
+
+def segment_times(
+    waypoints: Sequence[XY],
+    kinds: Sequence[str],
+    vehicle: VehicleParams,
+    speed_scale: float = 1.0,
+) -> list[float]:
+    """The estimate per segment (s), for splitting a route by time (altar.fleet). Waypoints
+    closer than the route's merge distance count as one: their segment takes 0 s."""
+    _, times = _profile(waypoints, vehicle, speed_scale)
+    out: list[float] = []
+    j = 0
+    for i in range(len(waypoints) - 1):
+        if math.dist(waypoints[i], waypoints[i + 1]) < RouteParams().merge_distance_m:
+            out.append(0.0)
+        else:
+            out.append(times[j] if j < len(times) else 0.0)
+            j += 1
+    return out
+
+
+def _profile(
+    waypoints: Sequence[XY], vehicle: VehicleParams, speed_scale: float
+) -> tuple[list[float], list[float]]:
+    """Per route segment: length (m) and time (s) at the law's speed profile."""
     p = PrecisionParams()
     vmax = p.limits.max_speed_mps * speed_scale
     route = Route()
@@ -78,7 +113,7 @@ def estimate_time(
         route.add(x, y)
     n = len(route) - 1
     if n < 1:
-        return TimeEstimate(0.0, 0.0, 0.0, vmax)
+        return [], []
     corner = [0.0] * (n + 1)  # speed at each waypoint
     segs = [route.segment(i) for i in range(n)]
     for i in range(1, n):
@@ -102,11 +137,5 @@ def estimate_time(
         corner[i] = min(corner[i], math.sqrt(corner[i + 1] ** 2 + 2 * dec * lengths[i]))
     for i in range(n):
         corner[i + 1] = min(corner[i + 1], math.sqrt(corner[i] ** 2 + 2 * acc * lengths[i]))
-    work = turn_t = 0.0
-    for i in range(n):
-        t = _segment_time(lengths[i], corner[i], corner[i + 1], vmax, acc, dec)
-        if i < len(kinds) and kinds[i] in WORKING_KINDS:
-            work += t
-        else:
-            turn_t += t
-    return TimeEstimate(sum(lengths), work, turn_t, vmax)
+    times = [_segment_time(lengths[i], corner[i], corner[i + 1], vmax, acc, dec) for i in range(n)]
+    return lengths, times

@@ -1,0 +1,487 @@
+"""The fleet supervisor: sans-IO, given the plan, the robots' states and the time, it answers with
+per-robot commands. The same object runs in `altar fleet sim` and would run over the network.
+
+How robots are kept apart (a multi-AGV traffic manager's zone reservation, on paths):
+- Each robot is granted its path piece by piece; a piece ends at a hold point (path.py). Its
+  *claim* is the path from where it is to the end of what it was granted: it is somewhere on it
+  until it is granted more, and it stops at its end.
+- A piece is granted only if the claim it makes stays `min_separation_m + 2 · margin_m` from
+  every other robot's claim (margin_m covers tracking error and the corners' arcs cutting inside
+  the polyline), and no row in it is a neighbour (lanes less than 1.5 widths apart, overlapping
+  along the rows) of a row in another robot's claim: adjacent robots never work adjacent rows at
+  the same time. So centre-to-centre distance never falls below min_separation_m, whatever the
+  speeds, as long as each robot tracks within the margin.
+- A robot whose next piece is refused waits at its hold point (its route simply ends there).
+  Grants are made `lookahead_m` ahead, so a robot that is not refused never slows down.
+- A robot stopped for good (down) keeps its spot as a claim. Its remaining work goes to the
+  others (split by time, nearest first); a robot held `stall_s` by claims that do not move
+  (robots down, finished or themselves held) detours around them, dropping the part of its
+  path they block.
+- abort() stops every robot (the operator's Abort): nothing more is granted.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from altar.field.plan import FieldPlan
+from altar.field.space import TRANSIT, RouteBuilder, TransitSpace, cell_transit
+from altar.field.turns import TurnNeeds, turn_needs
+from altar.fleet.path import RobotPath
+from altar.fleet.work import ARC_TASK, FleetWork, Task, _split_by, split_work
+from altar.vehicle.params import VehicleParams
+
+XY = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class FleetParams:
+    min_separation_m: float = 2.5
+    #: How far a robot may be off its path (tracking, corner arcs inside the polyline), m.
+    margin_m: float = 0.5
+    #: Grants are made while the robot is this far from the end of what it holds (m).
+    lookahead_m: float = 10.0
+    #: Spacing of hold points along working segments (m).
+    piece_m: float = 5.0
+    #: Hold points keep this far from a working segment's ends (so off the headland turns), m.
+    hold_clear_m: float = 4.0
+    #: A robot held this long by claims that do not move detours around them (s).
+    stall_s: float = 20.0
+    #: Below this speed a robot counts as standing (m/s).
+    standing_mps: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("min_separation_m", "lookahead_m", "piece_m", "stall_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if not (math.isfinite(self.margin_m) and self.margin_m >= 0.0):
+            raise ValueError(f"margin_m must be ≥ 0, got {self.margin_m!r}")
+
+    @property
+    def clearance_m(self) -> float:
+        return self.min_separation_m + 2.0 * self.margin_m
+
+
+@dataclass(frozen=True, slots=True)
+class RobotState:
+    """What the supervisor knows of one robot."""
+
+    x_m: float
+    y_m: float
+    v_mps: float = 0.0
+    #: Stopped for good: failsafe stop, lost link, a restart not resumed.
+    down: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """For one robot: waypoints to append to its route, then whether to (re)enter auto."""
+
+    robot: str
+    append: tuple[XY, ...] = ()
+    auto: bool = False
+    abort: bool = False
+
+
+@dataclass(slots=True)
+class _Robot:
+    name: str
+    path: RobotPath
+    #: Waypoints of the path already sent (the grant ends at points[sent - 1]).
+    sent: int = 0
+    seg: int = 0
+    s: float = 0.0
+    pos: XY = (0.0, 0.0)
+    v: float = 0.0
+    down: bool = False
+    started: bool = False
+    #: Task ids in path order with the index of their first and last path point.
+    spans: list[tuple[Task, int, int]] = field(default_factory=list)
+    held_since: float | None = None
+    holds: int = 0
+    hold_time_s: float = 0.0
+    blocked_by: set[str] = field(default_factory=set)
+
+    @property
+    def grant_end_s(self) -> float:
+        return self.path.cum[max(self.sent - 1, 0)]
+
+    @property
+    def done(self) -> bool:
+        return not self.down and self.sent >= len(self.path.points) and self.at_end
+
+    @property
+    def at_end(self) -> bool:
+        return self.path.cum[-1] - self.s < 0.3
+
+
+class Supervisor:
+    def __init__(
+        self,
+        plan: FieldPlan,
+        names: Sequence[str],
+        vehicle: VehicleParams,
+        params: FleetParams | None = None,
+        starts: Sequence[XY] | None = None,
+        speed_scale: float = 1.0,
+    ) -> None:
+        if not names:
+            raise ValueError("a fleet needs at least one robot")
+        if len(set(names)) != len(names):
+            raise ValueError(f"robot names must differ, got {list(names)!r}")
+        self.params = params if params is not None else FleetParams()
+        self.plan = plan
+        self.vehicle = vehicle
+        self.needs: TurnNeeds = turn_needs(vehicle)
+        self.work: FleetWork = split_work(plan, len(names), vehicle, speed_scale)
+        self.aborted = False
+        self.reassigned_rows = 0
+        self.dropped_m = 0.0
+        self._obstacles: list[XY] = []
+        self._space = self._make_space()
+        self.robots: dict[str, _Robot] = {}
+        arcs = list(self.work.arcs)
+        for k, name in enumerate(names):
+            p = RobotPath()
+            start = starts[k] if starts is not None else self.default_start(k)
+            p.start(start)
+            r = _Robot(name, p, pos=start)
+            self.robots[name] = r
+            if k < len(arcs):
+                self._append_task(r, arcs[k])
+        self._assign_blocks()
+        for r in self.robots.values():
+            r.path.finish()
+
+    # --- set-up ---------------------------------------------------------------------------
+    def default_start(self, k: int) -> XY:
+        """Robot k's start when the scenario gives none: the beginning of its headland arc (or
+        of its row block, for a field without headland passes)."""
+        if k < len(self.work.arcs):
+            return self.work.arcs[k].points[0]
+        block = self.work.blocks[k] if k < len(self.work.blocks) else ()
+        if block:
+            return block[0].points[0]
+        return self.plan.waypoints[0]
+
+    def default_heading(self, k: int) -> float:
+        """Heading (rad CCW from east) along the first segment of robot k's default start."""
+        if k < len(self.work.arcs):
+            a, b = self.work.arcs[k].points[:2]
+        elif k < len(self.work.blocks) and self.work.blocks[k]:
+            a, b = self.work.blocks[k][0].points[:2]
+        else:
+            a, b = self.plan.waypoints[:2]
+        return math.atan2(b[1] - a[1], b[0] - a[0])
+
+    def _make_space(self) -> TransitSpace:
+        field: BaseGeometry = self.plan.field
+        for p in self._obstacles:
+            field = field.difference(Point(p).buffer(self.params.clearance_m, quad_segs=8))
+        if not isinstance(field, Polygon):
+            parts = [g for g in getattr(field, "geoms", []) if isinstance(g, Polygon)]
+            field = max(parts, key=lambda g: g.area) if parts else self.plan.field
+        return TransitSpace(field, self.needs.body_reach_m, self.needs.body_half_width_m)
+
+    def _assign_blocks(self) -> None:
+        """Row block k to the robot whose arc ends nearest its first row (greedy by distance)."""
+        blocks = [b for b in self.work.blocks if b]
+        free = list(self.robots.values())
+        pairs = sorted(
+            (math.dist(r.path.end, b[0].points[0]), i, j)
+            for i, b in enumerate(blocks)
+            for j, r in enumerate(free)
+        )
+        used_b: set[int] = set()
+        used_r: set[int] = set()
+        for _, i, j in pairs:
+            if i in used_b or j in used_r:
+                continue
+            used_b.add(i)
+            used_r.add(j)
+            for t in blocks[i]:
+                self._append_task(free[j], t)
+
+    def _append_task(self, r: _Robot, task: Task) -> None:
+        """Append a task to a robot's path: by the plan's own lead-in when the robot comes
+        straight from the task before it in the plan, else by a transit."""
+        p = r.path
+        prm = self.params
+        prev = r.spans[-1][0] if r.spans else None
+        lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
+        start = task.points[0]
+        if (
+            prev is not None
+            and task.lead_from == prev.id
+            and math.dist(p.end, prev.points[-1]) < 1e-6
+        ):
+            # The plan's turn: its points after the previous row's end, then this row's start.
+            if task.lead:
+                for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
+                    p.add(q, k, None, -1)
+        elif math.dist(p.end, start) > 1e-6:
+            for q in self._transit(p, task):
+                p.add(q, TRANSIT, None, -1)
+        i0 = len(p.points) - 1
+        for q, k in zip(task.points[1:], task.kinds, strict=True):
+            p.add_densified(q, k, lane, task.id, prm.piece_m, prm.hold_clear_m)
+        r.spans.append((task, i0, len(p.points) - 1))
+
+    def _transit(self, p: RobotPath, task: Task) -> list[XY]:
+        b = RouteBuilder()
+        b.points = list(p.points[-2:]) if len(p.points) >= 2 else [p.end]
+        b.kinds = [TRANSIT] * (len(b.points) - 1)
+        a0, a1 = task.points[0], task.points[1]
+        d = math.dist(a0, a1)
+        into = ((a1[0] - a0[0]) / d, (a1[1] - a0[1]) / d) if d > 0 else (1.0, 0.0)
+        return cell_transit(self._space, b, a0, into, self.needs)
+
+    # --- the step -------------------------------------------------------------------------
+    def abort(self) -> None:
+        """The operator's Abort: every robot stops; nothing more is granted."""
+        self.aborted = True
+
+    @property
+    def finished(self) -> bool:
+        """Every robot that is not down has driven all of its work."""
+        return all(r.done or r.down for r in self.robots.values())
+
+    @property
+    def stuck(self) -> bool:
+        """No robot is up (the field cannot be finished)."""
+        return all(r.down for r in self.robots.values()) and not self.finished
+
+    def step(self, t_s: float, states: Mapping[str, RobotState]) -> list[Command]:
+        out: list[Command] = []
+        if self.aborted:
+            return [Command(n, abort=True) for n, r in self.robots.items() if not r.down]
+        newly_down = []
+        for name, r in self.robots.items():
+            st = states.get(name)
+            if st is None:
+                continue
+            r.pos = (st.x_m, st.y_m)
+            r.v = st.v_mps
+            if st.down and not r.down:
+                r.down = True
+                newly_down.append(r)
+            if not r.down:
+                r.seg, r.s = r.path.project(r.pos, r.seg)
+                r.s = min(r.s, r.grant_end_s)
+        for r in newly_down:
+            self._reassign(r)
+        claims = {n: self._claim(r) for n, r in self.robots.items()}
+        for name, r in self.robots.items():
+            if r.down:
+                continue
+            cmd = self._grant(t_s, r, claims)
+            if cmd is not None:
+                claims[name] = self._claim(r)
+                out.append(cmd)
+        return out
+
+    def _claim(self, r: _Robot) -> tuple[BaseGeometry, list[tuple[float, float, float]]]:
+        """The robot's claim: its position and the path from there to its grant end; the lanes
+        of the rows in it."""
+        p = r.path
+        if r.down or r.sent == 0:
+            return Point(r.pos), []
+        end = r.sent - 1
+        pts = [r.pos, p.point_at(r.seg, r.s), *p.points[r.seg + 1 : end + 1]]
+        lanes = [ln for ln in p.lanes[r.seg : end] if ln is not None]
+        uniq = [pts[0]]
+        for q in pts[1:]:
+            if math.dist(q, uniq[-1]) > 1e-9:
+                uniq.append(q)
+        geom: BaseGeometry = LineString(uniq) if len(uniq) >= 2 else Point(uniq[0])
+        return geom, lanes
+
+    def _conflicts(
+        self,
+        me: str,
+        geom: BaseGeometry,
+        lanes: list[tuple[float, float, float]],
+        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
+    ) -> set[str]:
+        near = 1.5 * self.work.width_m
+        hit: set[str] = set()
+        for other, (g, ol) in claims.items():
+            if other == me:
+                continue
+            if shapely.distance(geom, g) < self.params.clearance_m:
+                hit.add(other)
+                continue
+            for lane, a0, a1 in lanes:
+                if any(abs(lane - l2) < near and min(a1, b1) > max(a0, b0) for l2, b0, b1 in ol):
+                    hit.add(other)
+                    break
+        return hit
+
+    def _grant(
+        self,
+        t_s: float,
+        r: _Robot,
+        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
+    ) -> Command | None:
+        p, prm = r.path, self.params
+        n = len(p.points)
+        standing = abs(r.v) < prm.standing_mps
+        if r.sent >= n:
+            return None
+        if r.sent > 0 and r.grant_end_s - r.s >= prm.lookahead_m:
+            return None
+        need = r.s + prm.lookahead_m + prm.piece_m
+        h = max(r.sent, 1)
+        while h < n - 1 and not (p.holdable[h] and p.cum[h] >= need):
+            h += 1
+        old = r.sent
+        r.sent = h + 1
+        geom, lanes = self._claim(r)
+        blockers = self._conflicts(r.name, geom, lanes, claims)
+        if blockers:
+            r.sent = old
+            r.blocked_by = blockers
+            if old > 0 and standing and r.grant_end_s - r.s < 0.5:
+                if r.held_since is None:
+                    r.held_since = t_s
+                    r.holds += 1
+                elif t_s - r.held_since >= prm.stall_s and self._static(r.name, blockers):
+                    self._detour(r, blockers)
+                    r.hold_time_s += t_s - r.held_since
+                    r.held_since = t_s
+            return None
+        if r.held_since is not None:
+            r.hold_time_s += t_s - r.held_since
+            r.held_since = None
+        r.blocked_by = set()
+        first = not r.started
+        r.started = True
+        # The route's first waypoint is the robot's own start: the first grant sends it too.
+        pts = tuple(p.points[old : h + 1])
+        return Command(r.name, pts, auto=first or standing)
+
+    def _static(self, me: str, names: set[str]) -> bool:
+        """Claims that will not move by themselves: robots down or finished, and robots held
+        waiting for `me` (a deadlock: the one of the pair whose name sorts first detours)."""
+        for n in names:
+            o = self.robots[n]
+            mutual = o.held_since is not None and me in o.blocked_by and me < n
+            if not (o.down or o.done or mutual):
+                return False
+        return True
+
+    def _detour(self, r: _Robot, blockers: set[str]) -> None:
+        """Leave the path where `blockers` stand in the way: from the grant end, a transit round
+        them to the first point of the path clear of them; the part skipped is dropped."""
+        p = r.path
+        g = r.sent - 1
+        spots = [self.robots[b].pos for b in blockers]
+        clear = self.params.clearance_m + self.params.piece_m
+        j = g + 1
+        while j < len(p.points) and any(math.dist(p.points[j], q) < clear for q in spots):
+            j += 1
+        if j >= len(p.points) - 1:
+            self.dropped_m += p.cum[-1] - p.cum[g]
+            p.truncate(g + 1)
+            p.finish()
+            r.spans = [s for s in r.spans if s[2] <= g]
+            return
+        self._obstacles += [q for q in spots if q not in self._obstacles]
+        self._space = self._make_space()
+        rest_pts = p.points[j:]
+        rest = (p.kinds[j - 1 :], p.lanes[j - 1 :], p.task[j - 1 :], p.holdable[j:])
+        self.dropped_m += p.cum[j] - p.cum[g]
+        shift_from = j
+        p.truncate(g + 1)
+        b = RouteBuilder()
+        b.points = list(p.points[-2:]) if len(p.points) >= 2 else [p.end]
+        a0, a1 = rest_pts[0], rest_pts[1] if len(rest_pts) > 1 else rest_pts[0]
+        d = math.dist(a0, a1)
+        into = ((a1[0] - a0[0]) / d, (a1[1] - a0[1]) / d) if d > 0 else (1.0, 0.0)
+        for q in cell_transit(self._space, b, a0, into, self.needs)[:-1]:
+            p.add(q, TRANSIT, None, -1)
+        base = len(p.points)
+        kinds, lanes, tasks, hold = rest
+        p.add(rest_pts[0], TRANSIT, None, -1)
+        for i, q in enumerate(rest_pts[1:], start=1):
+            p.add(q, kinds[i], lanes[i], tasks[i])
+            p.holdable[-1] = hold[i]
+        p.finish()
+        offset = base - shift_from
+        r.spans = [
+            (t, i0 + offset if i0 >= shift_from else i0, i1 + offset)
+            for t, i0, i1 in r.spans
+            if i1 > g
+        ] + [s for s in r.spans if s[2] <= g]
+        r.spans.sort(key=lambda s: s[1])
+
+    def _reassign(self, dead: _Robot) -> None:
+        """A robot down for good: its spot becomes an obstacle; its remaining work is split by
+        time among the others, the nearest robot taking the first share."""
+        self._obstacles.append(dead.pos)
+        self._space = self._make_space()
+        orphans = _tail_tasks(dead, dead.seg, dead.pos)
+        alive = [r for r in self.robots.values() if not r.down]
+        if not orphans or not alive:
+            return
+        self.reassigned_rows += sum(1 for t in orphans if t.kind != ARC_TASK)
+        cuts = _split_by([t.est_s for t in orphans], len(alive))
+        groups = [orphans[cuts[k] : cuts[k + 1]] for k in range(len(alive))]
+        taken: set[str] = set()
+        for grp in groups:
+            if not grp:
+                continue
+            r = min(
+                (a for a in alive if a.name not in taken),
+                key=lambda a: math.dist(a.path.end, grp[0].points[0]),
+            )
+            taken.add(r.name)
+            for t in grp:
+                self._append_task(r, t)
+            r.path.finish()
+
+    # --- figures --------------------------------------------------------------------------
+    def holds(self) -> tuple[int, float]:
+        return (
+            sum(r.holds for r in self.robots.values()),
+            sum(r.hold_time_s for r in self.robots.values()),
+        )
+
+
+def _tail_tasks(r: _Robot, seg: int, pos: XY) -> list[Task]:
+    """The work left on a robot's path from segment `seg` on, as tasks: whole tasks not begun,
+    and the rest of the one under way (from the robot's projection on)."""
+    out: list[Task] = []
+    p = r.path
+    for t, i0, i1 in r.spans:
+        if i1 <= seg:
+            continue
+        if i0 >= seg + 1:
+            out.append(t)
+            continue
+        pts = [p.point_at(seg, r.s), *p.points[seg + 1 : i1 + 1]]
+        kinds = p.kinds[seg:i1]
+        left = p.cum[i1] - r.s
+        if len(pts) >= 2 and left > 1.0:
+            out.append(
+                Task(
+                    t.id,
+                    t.kind,
+                    tuple(pts),
+                    tuple(kinds),
+                    t.est_s * left / max(t.length_m, 1e-9),
+                    t.lane_m,
+                    t.along_m,
+                )
+            )
+    return out
+
+
+__all__ = ["Command", "FleetParams", "RobotState", "Supervisor"]
