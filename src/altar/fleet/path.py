@@ -1,9 +1,9 @@
 """One robot's path through its work: waypoints with a kind and an optional row lane per segment,
 its hold points, and where along it the robot is.
 
-Hold points are where a robot may be told to wait: points on working segments (rows and headland
-passes) at least `hold_clear_m` from the segment's ends, every `piece_m`, and the path's end. No
-hold point lies on a turn or a transit, so whatever is granted covers a whole turn, and a waiting
+Hold points are where a robot may be told to wait: points on rows, headland passes and
+transits at least `hold_clear_m` from the segment's ends, every `piece_m`, and the path's end. No
+hold point lies on a headland turn, so whatever is granted covers a whole turn, and a waiting
 robot stands on a row, away from the headland where the others turn.
 """
 
@@ -12,7 +12,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.field.plan import WORKING_KINDS
+from altar.field.plan import TRANSIT, WORKING_KINDS
+
+#: Segment kinds with hold points inside: rows, headland passes and (long) transits; never the
+#: headland turns.
+HOLD_KINDS = WORKING_KINDS | {TRANSIT}
 
 XY = tuple[float, float]
 Lane = tuple[float, float, float]  # lane offset, along-row min, along-row max (m)
@@ -25,12 +29,14 @@ class RobotPath:
     lanes: list[Lane | None] = field(default_factory=list)
     #: Task id of each segment (-1: a connection between tasks).
     task: list[int] = field(default_factory=list)
+    #: Phase of each segment: 0 the headland convoy, 1 the rows (connections: the next task's).
+    phase: list[int] = field(default_factory=list)
     holdable: list[bool] = field(default_factory=list)
     cum: list[float] = field(default_factory=list)
 
     def start(self, p: XY) -> None:
         self.points = [p]
-        self.kinds, self.lanes, self.task = [], [], []
+        self.kinds, self.lanes, self.task, self.phase = [], [], [], []
         self.holdable = [True]
         self.cum = [0.0]
 
@@ -38,7 +44,7 @@ class RobotPath:
     def end(self) -> XY:
         return self.points[-1]
 
-    def add(self, p: XY, kind: str, lane: Lane | None, task: int) -> None:
+    def add(self, p: XY, kind: str, lane: Lane | None, task: int, phase: int = 0) -> None:
         """Append a point; a point closer than MIN_GAP_M to the last one is dropped (the route
         merges waypoints below 0.1 m)."""
         if math.dist(p, self.points[-1]) < MIN_GAP_M:
@@ -48,22 +54,30 @@ class RobotPath:
         self.kinds.append(kind)
         self.lanes.append(lane)
         self.task.append(task)
+        self.phase.append(phase)
         self.holdable.append(False)
 
     def add_densified(
-        self, p: XY, kind: str, lane: Lane | None, task: int, piece_m: float, clear_m: float
+        self,
+        p: XY,
+        kind: str,
+        lane: Lane | None,
+        task: int,
+        piece_m: float,
+        clear_m: float,
+        phase: int = 0,
     ) -> None:
         """Append a segment, with hold points inside it when it is a working one."""
         a = self.end
         length = math.dist(a, p)
-        if kind in WORKING_KINDS and length > 2.0 * clear_m:
+        if kind in HOLD_KINDS and length > 2.0 * clear_m:
             n = max(1, math.floor((length - 2.0 * clear_m) / piece_m))
             for j in range(n + 1):
                 s = clear_m + (length - 2.0 * clear_m) * (j / n)
                 q = (a[0] + (p[0] - a[0]) * s / length, a[1] + (p[1] - a[1]) * s / length)
-                self.add(q, kind, lane, task)
+                self.add(q, kind, lane, task, phase)
                 self.holdable[-1] = True
-        self.add(p, kind, lane, task)
+        self.add(p, kind, lane, task, phase)
 
     def truncate(self, n_points: int) -> None:
         """Keep the first n_points points."""
@@ -73,6 +87,7 @@ class RobotPath:
         del self.kinds[n_points - 1 :]
         del self.lanes[n_points - 1 :]
         del self.task[n_points - 1 :]
+        del self.phase[n_points - 1 :]
 
     def finish(self) -> None:
         """The end is a hold point (where the robot stops when its work is done)."""

@@ -50,7 +50,7 @@ class FleetParams:
     #: Spacing of hold points along working segments (m).
     piece_m: float = 5.0
     #: Hold points keep this far from a working segment's ends (so off the headland turns), m.
-    hold_clear_m: float = 4.0
+    hold_clear_m: float = 4.5
     #: A robot held this long by claims that do not move detours around them (s).
     stall_s: float = 20.0
     #: Below this speed a robot counts as standing (m/s).
@@ -108,6 +108,8 @@ class _Robot:
     holds: int = 0
     hold_time_s: float = 0.0
     blocked_by: set[str] = field(default_factory=set)
+    rotations: int = 0
+    parked: bool = False
 
     @property
     def grant_end_s(self) -> float:
@@ -142,6 +144,7 @@ class Supervisor:
         self.needs: TurnNeeds = turn_needs(vehicle)
         self.work: FleetWork = split_work(plan, len(names), vehicle, speed_scale)
         self.aborted = False
+        self.rotate = False
         self.reassigned_rows = 0
         self.dropped_m = 0.0
         self._obstacles: list[XY] = []
@@ -191,13 +194,47 @@ class Supervisor:
         return TransitSpace(field, self.needs.body_reach_m, self.needs.body_half_width_m)
 
     def _assign_blocks(self) -> None:
-        """Row block k to the robot whose arc ends nearest its first row (greedy by distance)."""
+        """Give each robot a row block. When the arcs end on the innermost pass, robots keep
+        going round it, the convoy's way, to the point nearest their block's first row: blocks
+        are dealt in the loop's order, rotated so the longest such approach is shortest, and no
+        robot crosses unworked rows to get to its block. Otherwise the nearest block, greedily."""
         blocks = [b for b in self.work.blocks if b]
-        free = list(self.robots.values())
+        robots = list(self.robots.values())
+        if self.work.arcs_end_on_loop and len(self.work.arcs) == len(robots):
+            loop = self.work.loops[-1]
+            c = loop.length
+            s_r = [loop.project(Point(r.path.end)) for r in robots]
+            s_b = [loop.project(Point(b[0].points[0])) for b in blocks]
+            ro = sorted(range(len(robots)), key=lambda i: s_r[i])
+            bo = sorted(range(len(blocks)), key=lambda j: s_b[j])
+            best: tuple[float, int] | None = None
+            for rot in range(len(robots)):
+                worst = 0.0
+                for k, i in enumerate(ro):
+                    if k < len(bo):
+                        j = bo[(k + rot) % len(bo)]
+                        worst = max(worst, (s_b[j] - s_r[i]) % c)
+                if best is None or worst < best[0]:
+                    best = (worst, rot)
+            assert best is not None
+            for k, i in enumerate(ro):
+                if k >= len(bo):
+                    continue
+                j = bo[(k + best[1]) % len(bo)]
+                r = robots[i]
+                ahead = (s_b[j] - s_r[i]) % c
+                if ahead > self.params.piece_m:
+                    # On worked headland, the convoy's way: a robot may wait anywhere on it.
+                    for q in _loop_points(loop, s_r[i], s_r[i] + ahead):
+                        r.path.add(q, TRANSIT, None, -1, 0)
+                        r.path.holdable[-1] = True
+                for t in blocks[j]:
+                    self._append_task(r, t)
+            return
         pairs = sorted(
             (math.dist(r.path.end, b[0].points[0]), i, j)
             for i, b in enumerate(blocks)
-            for j, r in enumerate(free)
+            for j, r in enumerate(robots)
         )
         used_b: set[int] = set()
         used_r: set[int] = set()
@@ -207,7 +244,7 @@ class Supervisor:
             used_b.add(i)
             used_r.add(j)
             for t in blocks[i]:
-                self._append_task(free[j], t)
+                self._append_task(robots[j], t)
 
     def _append_task(self, r: _Robot, task: Task) -> None:
         """Append a task to a robot's path: by the plan's own lead-in when the robot comes
@@ -216,6 +253,7 @@ class Supervisor:
         prm = self.params
         prev = r.spans[-1][0] if r.spans else None
         lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
+        phase = 0 if task.kind == ARC_TASK else 1
         start = task.points[0]
         if (
             prev is not None
@@ -225,13 +263,15 @@ class Supervisor:
             # The plan's turn: its points after the previous row's end, then this row's start.
             if task.lead:
                 for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
-                    p.add(q, k, None, -1)
+                    p.add(q, k, None, -1, phase)
         elif math.dist(p.end, start) > 1e-6:
-            for q in self._transit(p, task):
-                p.add(q, TRANSIT, None, -1)
+            pts = self._transit(p, task)
+            for q in pts[:-1]:
+                p.add_densified(q, TRANSIT, None, -1, prm.piece_m, prm.hold_clear_m, phase)
+            p.add(pts[-1], TRANSIT, None, -1, phase)
         i0 = len(p.points) - 1
         for q, k in zip(task.points[1:], task.kinds, strict=True):
-            p.add_densified(q, k, lane, task.id, prm.piece_m, prm.hold_clear_m)
+            p.add_densified(q, k, lane, task.id, prm.piece_m, prm.hold_clear_m, phase)
         r.spans.append((task, i0, len(p.points) - 1))
 
     def _transit(self, p: RobotPath, task: Task) -> list[XY]:
@@ -277,6 +317,9 @@ class Supervisor:
                 r.s = min(r.s, r.grant_end_s)
         for r in newly_down:
             self._reassign(r)
+        for r in self.robots.values():
+            if r.done and not r.parked:
+                self._park(r)
         claims = {n: self._claim(r) for n, r in self.robots.items()}
         for name, r in self.robots.items():
             if r.down:
@@ -310,7 +353,8 @@ class Supervisor:
         lanes: list[tuple[float, float, float]],
         claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
     ) -> set[str]:
-        near = 1.5 * self.work.width_m
+        # Rows nearer than the clearance are neighbours too: two robots on them could not pass.
+        near = max(1.5 * self.work.width_m, self.params.clearance_m)
         hit: set[str] = set()
         for other, (g, ol) in claims.items():
             if other == me:
@@ -352,8 +396,11 @@ class Supervisor:
                 if r.held_since is None:
                     r.held_since = t_s
                     r.holds += 1
-                elif t_s - r.held_since >= prm.stall_s and self._static(r.name, blockers):
-                    self._detour(r, blockers)
+                elif t_s - r.held_since >= prm.stall_s and self._static(blockers):
+                    permanent = {b for b in blockers if self.robots[b].down or self.robots[b].done}
+                    if not self._rotate(r):
+                        if permanent:
+                            self._detour(r, permanent)
                     r.hold_time_s += t_s - r.held_since
                     r.held_since = t_s
             return None
@@ -367,15 +414,89 @@ class Supervisor:
         pts = tuple(p.points[old : h + 1])
         return Command(r.name, pts, auto=first or standing)
 
-    def _static(self, me: str, names: set[str]) -> bool:
-        """Claims that will not move by themselves: robots down or finished, and robots held
-        waiting for `me` (a deadlock: the one of the pair whose name sorts first detours)."""
+    def _park(self, r: _Robot) -> None:
+        """A robot whose work is done leaves the others' way: to the spot (its own rows'
+        midpoints, the outer headland pass every piece_m, or where it is) farthest from the work
+        the others still have and from where the others stand or park."""
+        r.parked = True
+        others = [o for o in self.robots.values() if o is not r]
+        ahead: list[BaseGeometry] = []
+        for o in others:
+            if o.down or o.done:
+                ahead.append(Point(o.pos if not o.parked else o.path.end))
+                continue
+            pts = [o.pos, *o.path.points[o.seg + 1 :]]
+            ahead.append(LineString(pts) if len(pts) >= 2 else Point(pts[0]))
+        if not ahead:
+            return
+        rest = shapely.union_all(ahead)
+        cands: list[XY] = [r.pos]
+        for t, _, _ in r.spans:
+            if t.kind != ARC_TASK and len(t.points) >= 2:
+                a, b = t.points[0], t.points[-1]
+                cands.append(((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0))
+        if self.plan.headlands:
+            ring = LineString(self.plan.headlands[0])
+            k = max(1, int(ring.length / self.params.piece_m))
+            for i in range(k):
+                q = ring.interpolate(ring.length * i / k)
+                cands.append((q.x, q.y))
+        score = [float(shapely.distance(Point(c), rest)) for c in cands]
+        best = max(range(len(cands)), key=lambda i: (score[i], -i))
+        want = self.params.clearance_m + self.params.margin_m
+        if score[0] >= want or score[best] <= score[0] + 1e-6:
+            return
+        g = len(r.path.points) - 1
+        task = Task(-1, "park", (cands[best], cands[best]), (TRANSIT,), 0.0)
+        p = r.path
+        for q in self._transit(p, task):
+            p.add_densified(
+                q, TRANSIT, None, -1, self.params.piece_m, self.params.hold_clear_m, 1
+            )
+        p.finish()
+        del g
+
+    def _in_convoy(self, r: _Robot) -> bool:
+        """The robot is up and has headland work (phase 0) ahead of it."""
+        if r.down:
+            return False
+        ph = r.path.phase
+        last = max((i for i, v in enumerate(ph) if v == 0), default=-1)
+        return last >= 0 and r.s < r.path.cum[last + 1] - 0.3
+
+    def _static(self, names: set[str]) -> bool:
+        """Claims that will not move by themselves: robots down, finished or held."""
         for n in names:
             o = self.robots[n]
-            mutual = o.held_since is not None and me in o.blocked_by and me < n
-            if not (o.down or o.done or mutual):
+            if not (o.down or o.done or o.held_since is not None):
                 return False
         return True
+
+    def _rotate(self, r: _Robot) -> bool:
+        """A stalled robot puts the task it cannot enter at the end of its queue and goes on with
+        the next one (False when it has no other task, or has tried each in turn)."""
+        g = r.sent - 1
+        tail = _tail_from(r, g)
+        if not self.rotate or len(tail) < 2 or r.rotations >= 2 * len(tail):
+            return False
+        r.rotations += 1
+        self._rebuild(r, g, tail[1:] + tail[:1])
+        return True
+
+    def _rebuild(self, r: _Robot, g: int, tasks: list[Task]) -> None:
+        """Keep the path up to point g, then the given tasks."""
+        p = r.path
+        kept = []
+        for t, i0, i1 in r.spans:
+            if i1 <= g:
+                kept.append((t, i0, i1))
+            elif i0 < g:
+                kept.append((t, i0, g))
+        p.truncate(g + 1)
+        r.spans = kept
+        for t in tasks:
+            self._append_task(r, t)
+        p.finish()
 
     def _detour(self, r: _Robot, blockers: set[str]) -> None:
         """Leave the path where `blockers` stand in the way: from the grant end, a transit round
@@ -453,6 +574,35 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+def _loop_points(loop: LineString, a: float, b: float) -> list[XY]:
+    """Points of a closed loop from arc length a to b (wrapping), every few metres."""
+    c = loop.length
+    n = max(1, math.ceil((b - a) / 3.0))
+    out = []
+    for i in range(1, n + 1):
+        q = loop.interpolate((a + (b - a) * i / n) % c)
+        out.append((float(q.x), float(q.y)))
+    return out
+
+
+def _tail_from(r: _Robot, g: int) -> list[Task]:
+    """The work on a robot's path after point g, as tasks (the one under way cut at g)."""
+    out: list[Task] = []
+    p = r.path
+    for t, i0, i1 in r.spans:
+        if i1 <= g:
+            continue
+        if i0 >= g:
+            out.append(t)
+            continue
+        pts = tuple(p.points[g : i1 + 1])
+        left = p.cum[i1] - p.cum[g]
+        if len(pts) >= 2 and left > 0.5:
+            est = t.est_s * left / max(t.length_m, 1e-9)
+            out.append(Task(t.id, t.kind, pts, tuple(p.kinds[g:i1]), est, t.lane_m, t.along_m))
+    return out
 
 
 def _tail_tasks(r: _Robot, seg: int, pos: XY) -> list[Task]:

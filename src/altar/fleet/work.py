@@ -66,6 +66,10 @@ class FleetWork:
     blocks: tuple[tuple[Task, ...], ...]
     row_dir_rad: float
     width_m: float
+    #: The outer headland passes as closed loops (outermost first), all turning the same way.
+    loops: tuple[LineString, ...] = ()
+    #: True when the arcs end on the innermost outer loop (no passes round holes follow).
+    arcs_end_on_loop: bool = False
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -89,6 +93,45 @@ def _split_by(weights: Sequence[float], n: int) -> list[int]:
         cuts.append(len(weights))
     cuts.append(len(weights))
     return cuts
+
+
+def _clean_cuts(rows: Sequence[Task]) -> list[bool]:
+    """clean[i]: cutting before row i leaves the rows of its cell on either side of the cut on
+    either side of each other across the field (a skip pattern's blocks interleave rows; a cut
+    inside one would put two robots on neighbouring rows)."""
+    n = len(rows)
+    cell = [0] * n
+    for i in range(1, n):
+        joined = rows[i].lead_from == rows[i - 1].id and TRANSIT not in rows[i].lead_kinds
+        cell[i] = cell[i - 1] if joined else cell[i - 1] + 1
+    clean = [True] * (n + 1)
+    for i in range(1, n):
+        if cell[i] != cell[i - 1]:
+            continue
+        c = cell[i]
+        before = [r.lane_m for j, r in enumerate(rows[:i]) if cell[j] == c]
+        after = [r.lane_m for j, r in enumerate(rows[i:], start=i) if cell[j] == c]
+        clean[i] = max(before) < min(after) or min(before) > max(after)
+    return clean
+
+
+def _split_clean(rows: Sequence[Task], n: int) -> list[int]:
+    """Cut points as _split_by, each moved to the nearest clean cut (by cumulative time)."""
+    weights = [t.est_s for t in rows]
+    ideal = _split_by(weights, n)
+    clean = _clean_cuts(rows)
+    cum = [0.0]
+    for w in weights:
+        cum.append(cum[-1] + w)
+    out = [0]
+    for k in range(1, n):
+        target = cum[ideal[k]]
+        lo = out[-1]
+        cands = [i for i in range(lo, len(rows) + 1) if clean[i]]
+        best = min(cands, key=lambda i: (abs(cum[i] - target), i)) if cands else len(rows)
+        out.append(max(best, lo))
+    out.append(len(rows))
+    return out
 
 
 def _cut_path(
@@ -298,10 +341,15 @@ def split_work(
             )
         )
         prev_end = i
-    cuts = _split_by([t.est_s for t in row_tasks], n)
+    cuts = _split_clean(row_tasks, n)
     blocks = tuple(tuple(row_tasks[cuts[k] : cuts[k + 1]]) for k in range(n))
     arcs = _ring_arcs(plan, n, len(row_tasks), vehicle, speed_scale)
-    return FleetWork(tuple(arcs), blocks, phi, plan.width_m)
+    loops = _loops(plan)
+    half = plan.field.area / 2.0
+    outer = tuple(ln for ln in loops if len(ln.coords) >= 3 and Polygon(ln.coords).area > half)
+    return FleetWork(
+        tuple(arcs), blocks, phi, plan.width_m, outer, bool(outer) and len(outer) == len(loops)
+    )
 
 
 __all__ = ["ARC_TASK", "ROW_TASK", "FleetWork", "Task", "split_work"]
