@@ -208,6 +208,21 @@ def _body_outside(
     return shapely.union_all(bodies).difference(field)
 
 
+@dataclass(frozen=True, slots=True)
+class Run:
+    """One vehicle's trajectory with its per-sample working flags (from the geometry)."""
+
+    t: Sequence[float]
+    x: Sequence[float]
+    y: Sequence[float]
+    heading: Sequence[float]
+    working: Sequence[bool]
+    speed: Sequence[float] | None = None
+    #: The polyline this vehicle was sent (its wheel strips are not crop trodden); None: the
+    #: plan's.
+    path: Sequence[XY] | None = None
+
+
 def coverage(
     plan: FieldPlan,
     t: Sequence[float],
@@ -219,39 +234,53 @@ def coverage(
     speed: Sequence[float] | None = None,
 ) -> Coverage:
     """The coverage figures of a trajectory whose samples carry their geometric segment."""
+    working = [plan.is_working(int(k)) for k in segment]
+    return team_coverage(plan, [Run(t, x, y, heading, working, speed)], vehicle)
+
+
+def team_coverage(plan: FieldPlan, runs: Sequence[Run], vehicle: VehicleParams) -> Coverage:
+    """The coverage figures of one or several vehicles working one field (altar.fleet): strips,
+    overlap and bodies over all of them; each vehicle's wheels against its own sent path."""
     field = plan.field
     half = plan.width_m / 2.0
-    xs, ys, hs = np.asarray(x, float), np.asarray(y, float), np.asarray(heading, float)
-    working = [plan.is_working(int(k)) for k in segment]
-    strips = _passes(xs, ys, working, half)
+    strips: list[BaseGeometry] = []
+    trodden_parts: list[BaseGeometry] = []
+    outside_parts: list[BaseGeometry] = []
+    offset = vehicle.track_width_m / 2.0
+    half_tyre = vehicle.tire_width_m / 2.0
+    plan_line = LineString(plan.waypoints)
+    dist = work_s = turn_s = 0.0
+    for run in runs:
+        xs, ys = np.asarray(run.x, float), np.asarray(run.y, float)
+        hs = np.asarray(run.heading, float)
+        working = [bool(w) for w in run.working]
+        strips += _passes(xs, ys, working, half)
+        true_w = _wheel_lines(xs, ys, hs, offset, half_tyre)
+        line = LineString(run.path) if run.path is not None and len(run.path) >= 2 else plan_line
+        plan_w = line.buffer(offset + half_tyre, cap_style="flat", quad_segs=4).difference(
+            line.buffer(max(offset - half_tyre, 1e-6), cap_style="flat", quad_segs=4)
+        )
+        trodden_parts.append(true_w.difference(plan_w))
+        outside_parts.append(_body_outside(field, xs, ys, hs, vehicle))
+        dist += float(np.sum(np.hypot(np.diff(xs), np.diff(ys)))) if len(xs) > 1 else 0.0
+        ts = np.asarray(run.t, float)
+        dt = np.diff(ts) if len(ts) > 1 else np.zeros(0)
+        w_arr = np.asarray(working[:-1], bool) if len(working) > 1 else np.zeros(0, bool)
+        moving = np.ones_like(w_arr)
+        if run.speed is not None and len(run.speed) > 1:
+            moving = np.abs(np.asarray(run.speed, float)[:-1]) > 0.01
+        work_s += float(np.sum(dt[w_arr & moving]))
+        turn_s += float(np.sum(dt[~w_arr & moving]))
     covered = (shapely.union_all(strips) if strips else Polygon()).intersection(field)
     multi = _multi_covered(strips).intersection(field)
 
     pxs, pys, pseg = plan_segments_per_point(plan.waypoints)
     p_working = [plan.is_working(int(k)) for k in pseg]
     plan_multi = _multi_covered(_passes(pxs, pys, p_working, half)).intersection(field)
-
-    offset = vehicle.track_width_m / 2.0
-    half_tyre = vehicle.tire_width_m / 2.0
-    true_w = _wheel_lines(xs, ys, hs, offset, half_tyre)
-    line = LineString(plan.waypoints)
-    plan_w = line.buffer(offset + half_tyre, cap_style="flat", quad_segs=4).difference(
-        line.buffer(max(offset - half_tyre, 1e-6), cap_style="flat", quad_segs=4)
-    )
-    trodden = true_w.difference(plan_w).intersection(field)
-    outside = _body_outside(field, xs, ys, hs, vehicle)
+    trodden = (shapely.union_all(trodden_parts) if trodden_parts else Polygon()).intersection(field)
+    outside = shapely.union_all(outside_parts) if outside_parts else Polygon()
 
     field_m2 = float(field.area)
-    dist = float(np.sum(np.hypot(np.diff(xs), np.diff(ys)))) if len(xs) > 1 else 0.0
-    ts = np.asarray(t, float)
-    dt = np.diff(ts) if len(ts) > 1 else np.zeros(0)
-    w_arr = np.asarray(working[:-1], bool) if len(working) > 1 else np.zeros(0, bool)
-    moving = np.ones_like(w_arr)
-    if speed is not None and len(speed) > 1:
-        v = np.abs(np.asarray(speed, float)[:-1])
-        moving = v > 0.01
-    work_s = float(np.sum(dt[w_arr & moving]))
-    turn_s = float(np.sum(dt[~w_arr & moving]))
     figures = {
         "field_m2": field_m2,
         "coverage_ratio": float(covered.area) / field_m2 if field_m2 > 0 else 0.0,
@@ -273,4 +302,12 @@ def coverage(
     )
 
 
-__all__ = ["WORKING_KINDS", "Coverage", "coverage", "plan_segments_per_point", "raster_area"]
+__all__ = [
+    "WORKING_KINDS",
+    "Coverage",
+    "Run",
+    "coverage",
+    "plan_segments_per_point",
+    "raster_area",
+    "team_coverage",
+]

@@ -131,7 +131,7 @@ class Supervisor:
         names: Sequence[str],
         vehicle: VehicleParams,
         params: FleetParams | None = None,
-        starts: Sequence[XY] | None = None,
+        starts: Sequence[XY | None] | None = None,
         speed_scale: float = 1.0,
     ) -> None:
         if not names:
@@ -153,7 +153,8 @@ class Supervisor:
         arcs = list(self.work.arcs)
         for k, name in enumerate(names):
             p = RobotPath()
-            start = starts[k] if starts is not None else self.default_start(k)
+            given = starts[k] if starts is not None and k < len(starts) else None
+            start = given if given is not None else self.default_start(k)
             p.start(start)
             r = _Robot(name, p, pos=start)
             self.robots[name] = r
@@ -450,9 +451,7 @@ class Supervisor:
         task = Task(-1, "park", (cands[best], cands[best]), (TRANSIT,), 0.0)
         p = r.path
         for q in self._transit(p, task):
-            p.add_densified(
-                q, TRANSIT, None, -1, self.params.piece_m, self.params.hold_clear_m, 1
-            )
+            p.add_densified(q, TRANSIT, None, -1, self.params.piece_m, self.params.hold_clear_m, 1)
         p.finish()
         del g
 

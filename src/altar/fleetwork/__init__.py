@@ -1,0 +1,1 @@
+"""The fleet in the simulator: team scenarios, the in-process team run and its figures."""
