@@ -42,6 +42,7 @@ SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/a
         src/altar/recorder
 
 SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
+SHELL_MODULES += src/altar/fleetwork src/altar/cli/fleet_cmd.py
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))

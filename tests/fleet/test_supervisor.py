@@ -3,6 +3,7 @@ driven by an ideal team (kinematic.py) so only the supervisor's logic is under t
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -28,7 +29,7 @@ def _team(plan, n: int, params: FleetParams | None = None):  # type: ignore[no-u
 
 
 def test_split_balances_rows_by_estimated_time_and_keeps_every_row() -> None:
-    plan = _plan()
+    plan = _plan(80.0, 40.0, 3.0)  # boustrophedon: any cut between rows is clean
     for n in (1, 2, 3, 4):
         work = split_work(plan, n, ROBUROC4)
         rows = [t for b in work.blocks for t in b]
@@ -38,12 +39,19 @@ def test_split_balances_rows_by_estimated_time_and_keeps_every_row() -> None:
         longest_row = max(t.est_s for t in rows)
         assert max(times) - min(times) <= longest_row + 1e-6
         assert len(work.arcs) == n
-        # The headland arcs together are as long as the passes they cut (each overlaps the next
-        # by half a width so the seams are worked).
-        total = sum(a.length_m for a in work.arcs)
-        assert total == pytest.approx(
-            sum(a.length_m for a in split_work(plan, 1, ROBUROC4).arcs), rel=0.1
-        )
+        # The arcs together are the passes (each runs on by half a width past its cut).
+        one = sum(a.length_m for a in split_work(plan, 1, ROBUROC4).arcs)
+        assert sum(a.length_m for a in work.arcs) == pytest.approx(one, rel=0.1)
+
+
+def test_a_skip_pattern_is_never_cut_inside_its_blocks() -> None:
+    plan = _plan(80.0, 40.0, 1.5)  # snake: blocks of 4 rows worked out and back
+    assert plan.pattern == "snake"
+    for n in (2, 3, 4):
+        lanes = [sorted(t.lane_m for t in b) for b in split_work(plan, n, ROBUROC4).blocks if b]
+        lanes.sort()
+        for a, b in itertools.pairwise(lanes):
+            assert a[-1] < b[0]  # robots' rows do not interleave
 
 
 def test_two_robots_finish_the_strip_faster_and_never_closer_than_the_separation() -> None:

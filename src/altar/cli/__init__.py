@@ -14,6 +14,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "altar.cli.bench_cmd",
     "altar.cli.sim_cmd",
     "altar.cli.field_cmd",
+    "altar.cli.fleet_cmd",
     "altar.cli.demo_cmd",
     "altar.cli.nmea_cmd",
     "altar.cli.calibrate_cmd",

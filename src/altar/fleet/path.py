@@ -1,10 +1,11 @@
 """One robot's path through its work: waypoints with a kind and an optional row lane per segment,
 its hold points, and where along it the robot is.
 
-Hold points are where a robot may be told to wait: points on rows, headland passes and
-transits at least `hold_clear_m` from the segment's ends, every `piece_m`, and the path's end. No
-hold point lies on a headland turn, so whatever is granted covers a whole turn, and a waiting
-robot stands on a row, away from the headland where the others turn.
+Hold points are where a robot may be told to wait: points on rows and headland passes at least
+`hold_clear_m` from the segment's ends, every `piece_m`, the convoy's approach on the worked
+innermost pass, and the path's end. No hold point lies on a headland turn or a transit, so
+whatever is granted covers a whole turn or transit, and a waiting robot stands on a row or a
+pass, away from the headland where the others turn and off the rows others work.
 """
 
 from __future__ import annotations
@@ -12,11 +13,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from altar.field.plan import TRANSIT, WORKING_KINDS
+from altar.field.plan import WORKING_KINDS
 
-#: Segment kinds with hold points inside: rows, headland passes and (long) transits; never the
-#: headland turns.
-HOLD_KINDS = WORKING_KINDS | {TRANSIT}
+#: Segment kinds with hold points inside: rows and headland passes. Never turns, nor transits: a
+#: transit crosses other robots' rows, so it is granted whole, with the row it leads to.
+HOLD_KINDS = WORKING_KINDS
 
 XY = tuple[float, float]
 Lane = tuple[float, float, float]  # lane offset, along-row min, along-row max (m)

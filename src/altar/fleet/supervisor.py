@@ -39,6 +39,10 @@ from altar.vehicle.params import VehicleParams
 
 XY = tuple[float, float]
 
+#: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
+#: where transits may go (they keep 0.1 m beyond the keep-out).
+CUT_EXTRA_M = 0.3
+
 
 @dataclass(frozen=True, slots=True)
 class FleetParams:
@@ -108,7 +112,6 @@ class _Robot:
     holds: int = 0
     hold_time_s: float = 0.0
     blocked_by: set[str] = field(default_factory=set)
-    rotations: int = 0
     parked: bool = False
 
     @property
@@ -144,10 +147,10 @@ class Supervisor:
         self.needs: TurnNeeds = turn_needs(vehicle)
         self.work: FleetWork = split_work(plan, len(names), vehicle, speed_scale)
         self.aborted = False
-        self.rotate = False
         self.reassigned_rows = 0
         self.dropped_m = 0.0
-        self._obstacles: list[XY] = []
+        #: Robots that will not move (down, or finished): name → where they stand.
+        self._obstacles: dict[str, XY] = {}
         self._space = self._make_space()
         self.robots: dict[str, _Robot] = {}
         arcs = list(self.work.arcs)
@@ -187,8 +190,11 @@ class Supervisor:
 
     def _make_space(self) -> TransitSpace:
         field: BaseGeometry = self.plan.field
-        for p in self._obstacles:
-            field = field.difference(Point(p).buffer(self.params.clearance_m, quad_segs=8))
+        # Transits keep their centre line keep_out + 0.1 m from a robot that will not move (the
+        # transit space already keeps half the body's width off every edge).
+        r = max(self._keep_out_m + 0.1 - self.needs.body_half_width_m, 0.1)
+        for p in self._obstacles.values():
+            field = field.difference(Point(p).buffer(r, quad_segs=8))
         if not isinstance(field, Polygon):
             parts = [g for g in getattr(field, "geoms", []) if isinstance(g, Polygon)]
             field = max(parts, key=lambda g: g.area) if parts else self.plan.field
@@ -360,7 +366,9 @@ class Supervisor:
         for other, (g, ol) in claims.items():
             if other == me:
                 continue
-            if shapely.distance(geom, g) < self.params.clearance_m:
+            # A robot down for good does not move: only the moving one's margin counts.
+            gap = self._keep_out_m if self.robots[other].down else self.params.clearance_m
+            if shapely.distance(geom, g) < gap:
                 hit.add(other)
                 continue
             for lane, a0, a1 in lanes:
@@ -399,9 +407,8 @@ class Supervisor:
                     r.holds += 1
                 elif t_s - r.held_since >= prm.stall_s and self._static(blockers):
                     permanent = {b for b in blockers if self.robots[b].down or self.robots[b].done}
-                    if not self._rotate(r):
-                        if permanent:
-                            self._detour(r, permanent)
+                    if permanent:
+                        self._detour(r, permanent)
                     r.hold_time_s += t_s - r.held_since
                     r.held_since = t_s
             return None
@@ -445,15 +452,28 @@ class Supervisor:
         score = [float(shapely.distance(Point(c), rest)) for c in cands]
         best = max(range(len(cands)), key=lambda i: (score[i], -i))
         want = self.params.clearance_m + self.params.margin_m
-        if score[0] >= want or score[best] <= score[0] + 1e-6:
+        if score[0] >= want:
             return
-        g = len(r.path.points) - 1
+        if score[best] < want:
+            # Nowhere in the field is clear of the others' work: just outside the boundary,
+            # beyond the body's reach (its body then counts in outside_m2).
+            ext = self.plan.field.exterior
+            off = self.needs.body_reach_m + 0.3
+            k = max(1, int(ext.length / self.params.piece_m))
+            outside = self.plan.field.buffer(off, quad_segs=4).exterior
+            for i in range(k):
+                at = ext.interpolate(ext.length * i / k)
+                far = outside.interpolate(outside.project(at))
+                cands.append((far.x, far.y))
+                score.append(float(shapely.distance(far, rest)))
+            best = max(range(len(cands)), key=lambda i: (score[i], -i))
+        if score[best] <= score[0] + 1e-6:
+            return
         task = Task(-1, "park", (cands[best], cands[best]), (TRANSIT,), 0.0)
         p = r.path
-        for q in self._transit(p, task):
-            p.add_densified(q, TRANSIT, None, -1, self.params.piece_m, self.params.hold_clear_m, 1)
+        for spot in self._transit(p, task):
+            p.add(spot, TRANSIT, None, -1, 1)
         p.finish()
-        del g
 
     def _in_convoy(self, r: _Robot) -> bool:
         """The robot is up and has headland work (phase 0) ahead of it."""
@@ -469,17 +489,6 @@ class Supervisor:
             o = self.robots[n]
             if not (o.down or o.done or o.held_since is not None):
                 return False
-        return True
-
-    def _rotate(self, r: _Robot) -> bool:
-        """A stalled robot puts the task it cannot enter at the end of its queue and goes on with
-        the next one (False when it has no other task, or has tried each in turn)."""
-        g = r.sent - 1
-        tail = _tail_from(r, g)
-        if not self.rotate or len(tail) < 2 or r.rotations >= 2 * len(tail):
-            return False
-        r.rotations += 1
-        self._rebuild(r, g, tail[1:] + tail[:1])
         return True
 
     def _rebuild(self, r: _Robot, g: int, tasks: list[Task]) -> None:
@@ -498,56 +507,33 @@ class Supervisor:
         p.finish()
 
     def _detour(self, r: _Robot, blockers: set[str]) -> None:
-        """Leave the path where `blockers` stand in the way: from the grant end, a transit round
-        them to the first point of the path clear of them; the part skipped is dropped."""
-        p = r.path
-        g = r.sent - 1
-        spots = [self.robots[b].pos for b in blockers]
-        clear = self.params.clearance_m + self.params.piece_m
-        j = g + 1
-        while j < len(p.points) and any(math.dist(p.points[j], q) < clear for q in spots):
-            j += 1
-        if j >= len(p.points) - 1:
-            self.dropped_m += p.cum[-1] - p.cum[g]
-            p.truncate(g + 1)
-            p.finish()
-            r.spans = [s for s in r.spans if s[2] <= g]
-            return
-        self._obstacles += [q for q in spots if q not in self._obstacles]
+        """Leave out of the robot's remaining work what lies within reach of robots that will not
+        move (down or finished): its tasks are cut round their spots (the parts cut are dropped,
+        `dropped_m`) and joined again by transits that keep clear of them."""
+        for b in blockers:
+            self._obstacles.setdefault(b, self.robots[b].pos)
+        spots = [self._obstacles[b] for b in blockers]
         self._space = self._make_space()
-        rest_pts = p.points[j:]
-        rest = (p.kinds[j - 1 :], p.lanes[j - 1 :], p.task[j - 1 :], p.holdable[j:])
-        self.dropped_m += p.cum[j] - p.cum[g]
-        shift_from = j
-        p.truncate(g + 1)
-        b = RouteBuilder()
-        b.points = list(p.points[-2:]) if len(p.points) >= 2 else [p.end]
-        a0, a1 = rest_pts[0], rest_pts[1] if len(rest_pts) > 1 else rest_pts[0]
-        d = math.dist(a0, a1)
-        into = ((a1[0] - a0[0]) / d, (a1[1] - a0[1]) / d) if d > 0 else (1.0, 0.0)
-        for q in cell_transit(self._space, b, a0, into, self.needs)[:-1]:
-            p.add(q, TRANSIT, None, -1)
-        base = len(p.points)
-        kinds, lanes, tasks, hold = rest
-        p.add(rest_pts[0], TRANSIT, None, -1)
-        for i, q in enumerate(rest_pts[1:], start=1):
-            p.add(q, kinds[i], lanes[i], tasks[i])
-            p.holdable[-1] = hold[i]
-        p.finish()
-        offset = base - shift_from
-        r.spans = [
-            (t, i0 + offset if i0 >= shift_from else i0, i1 + offset)
-            for t, i0, i1 in r.spans
-            if i1 > g
-        ] + [s for s in r.spans if s[2] <= g]
-        r.spans.sort(key=lambda s: s[1])
+        g = r.sent - 1
+        tail, lost = _cut_tasks(_tail_from(r, g), spots, self._keep_out_m + CUT_EXTRA_M)
+        self.dropped_m += lost
+        self._rebuild(r, g, tail)
+
+    @property
+    def _keep_out_m(self) -> float:
+        """How near a robot that will not move a moving one may come (m): the separation and
+        the moving robot's margin."""
+        return self.params.min_separation_m + self.params.margin_m
 
     def _reassign(self, dead: _Robot) -> None:
         """A robot down for good: its spot becomes an obstacle; its remaining work is split by
         time among the others, the nearest robot taking the first share."""
-        self._obstacles.append(dead.pos)
+        self._obstacles[dead.name] = dead.pos
         self._space = self._make_space()
-        orphans = _tail_tasks(dead, dead.seg, dead.pos)
+        orphans, lost = _cut_tasks(
+            _tail_tasks(dead, dead.seg, dead.pos), [dead.pos], self._keep_out_m + CUT_EXTRA_M
+        )
+        self.dropped_m += lost
         alive = [r for r in self.robots.values() if not r.down]
         if not orphans or not alive:
             return
@@ -573,6 +559,48 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+def _cut_tasks(
+    tasks: Sequence[Task], spots: Sequence[XY], radius: float
+) -> tuple[list[Task], float]:
+    """The tasks without what lies within `radius` of the spots: each cut into the pieces left
+    (pieces under 1 m are dropped too), and the length dropped."""
+    if not spots:
+        return list(tasks), 0.0
+    keep_out = shapely.union_all([Point(q).buffer(radius, quad_segs=8) for q in spots])
+    out: list[Task] = []
+    lost = 0.0
+    for t in tasks:
+        line = LineString(t.points)
+        if line.distance(keep_out) >= 1e-9:
+            out.append(t)
+            continue
+        left = line.difference(keep_out)
+        parts = [g for g in getattr(left, "geoms", [left]) if isinstance(g, LineString)]
+        kept = 0.0
+        for part in sorted(parts, key=lambda g: line.project(Point(g.coords[0]))):
+            if part.length < 1.0:
+                continue
+            pts = tuple((float(x), float(y)) for x, y, *_ in part.coords)
+            kinds = tuple(_kind_at(t, line, pts[i], pts[i + 1]) for i in range(len(pts) - 1))
+            est = t.est_s * part.length / max(line.length, 1e-9)
+            out.append(Task(t.id, t.kind, pts, kinds, est, t.lane_m, t.along_m))
+            kept += part.length
+        lost += line.length - kept
+    return out, lost
+
+
+def _kind_at(t: Task, line: LineString, a: XY, b: XY) -> str:
+    """The kind of the task's segment under the middle of a piece's segment."""
+    mid = Point((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
+    s = line.project(mid)
+    acc = 0.0
+    for i in range(len(t.points) - 1):
+        acc += math.dist(t.points[i], t.points[i + 1])
+        if s <= acc + 1e-9:
+            return t.kinds[i]
+    return t.kinds[-1]
 
 
 def _loop_points(loop: LineString, a: float, b: float) -> list[XY]:

@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from altar.control.chain import MODE_AUTO, ChainParams, OnboardChain
+from altar.control.chain import MODE_AUTO, ChainOutput, ChainParams, OnboardChain
 from altar.control.failsafe import StopReason
 from altar.control.limits import LimiterParams
 from altar.estimation.select import estimator_factory, estimator_for_controller
@@ -121,7 +121,7 @@ def simulate_fleet(
         factors.append(robot_params.wheel_factor)
     runs = [RobotRun(n) for n in names]
     n = len(names)
-    outs = [None] * n
+    outs: list[ChainOutput | None] = [None] * n
     stops = [f for f in fs.faults if f.device == "robot"]
     silences = [f for f in fs.faults if f.device != "robot"]
     index = {nm: k for k, nm in enumerate(names)}
@@ -159,17 +159,18 @@ def simulate_fleet(
                 out = ch.step(w.robot_time(t))
                 w.set_robot_command(out.v_mps, out.omega_radps, factors[k])
                 segs[k], modes[k] = out.segment_index, out.mode
-                outs[k] = out  # type: ignore[call-overload]
+                outs[k] = out
                 if ch.safety_stop is not None and runs[k].down_at_s is None:
                     runs[k].down_at_s = t
                     runs[k].stop_reason = ch.safety_stop
         if step_no % SUPERVISOR_EVERY_STEPS == 0:
             states = {}
             for k, nm in enumerate(names):
-                out = outs[k]
-                est = out.estimate if out is not None else None  # type: ignore[attr-defined]
+                # What the robot reports: its estimate (the true pose before its first cycle).
+                last = outs[k]
+                est = last.estimate if last is not None else None
                 ok = est is not None and math.isfinite(est.x_m)
-                x, y = (est.x_m, est.y_m) if ok else poses[k][:2]
+                x, y = (est.x_m, est.y_m) if est is not None and ok else poses[k][:2]
                 states[nm] = RobotState(x, y, speeds[k][0], chains[k].safety_stop is not None)
             for cmd in sup.step(t, states):
                 ch = chains[index[cmd.robot]]
