@@ -94,12 +94,13 @@ class RobotPath:
         """The end is a hold point (where the robot stops when its work is done)."""
         self.holdable[-1] = True
 
-    def project(self, p: XY, seg_hint: int) -> tuple[int, float]:
-        """(segment, arc length) of the point's projection, searching a few segments on from the
-        hint: progress only moves forwards."""
+    def project(self, p: XY, seg_hint: int, upto: int | None = None) -> tuple[int, float]:
+        """(segment, arc length) of the point's projection, searching from the hint on to segment
+        `upto` (default: a few on): progress only moves forwards."""
         best = (math.inf, seg_hint, self.cum[min(seg_hint, len(self.cum) - 1)])
         last = len(self.points) - 2
-        for k in range(max(0, seg_hint), min(last, seg_hint + 4) + 1):
+        end = seg_hint + 4 if upto is None else max(upto, seg_hint)
+        for k in range(max(0, seg_hint), min(last, end) + 1):
             (ax, ay), (bx, by) = self.points[k], self.points[k + 1]
             dx, dy = bx - ax, by - ay
             ll = dx * dx + dy * dy

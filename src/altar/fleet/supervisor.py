@@ -320,7 +320,8 @@ class Supervisor:
                 r.down = True
                 newly_down.append(r)
             if not r.down:
-                r.seg, r.s = r.path.project(r.pos, r.seg)
+                # Over everything granted: a robot cannot be beyond its grant.
+                r.seg, r.s = r.path.project(r.pos, r.seg, max(r.sent - 2, r.seg))
                 r.s = min(r.s, r.grant_end_s)
         for r in newly_down:
             self._reassign(r)
@@ -366,9 +367,7 @@ class Supervisor:
         for other, (g, ol) in claims.items():
             if other == me:
                 continue
-            # A robot down for good does not move: only the moving one's margin counts.
-            gap = self._keep_out_m if self.robots[other].down else self.params.clearance_m
-            if shapely.distance(geom, g) < gap:
+            if shapely.distance(geom, g) < self.params.clearance_m:
                 hit.add(other)
                 continue
             for lane, a0, a1 in lanes:
@@ -406,7 +405,15 @@ class Supervisor:
                     r.held_since = t_s
                     r.holds += 1
                 elif t_s - r.held_since >= prm.stall_s and self._static(blockers):
-                    permanent = {b for b in blockers if self.robots[b].down or self.robots[b].done}
+                    # Robots that will not move, and in a mutual wait the robot whose name sorts
+                    # first: the other one (this one) yields, its work cut round it.
+                    permanent = {
+                        b
+                        for b in blockers
+                        if self.robots[b].down
+                        or self.robots[b].done
+                        or (r.name in self.robots[b].blocked_by and r.name > b)
+                    }
                     if permanent:
                         self._detour(r, permanent)
                     r.hold_time_s += t_s - r.held_since
@@ -521,9 +528,9 @@ class Supervisor:
 
     @property
     def _keep_out_m(self) -> float:
-        """How near a robot that will not move a moving one may come (m): the separation and
-        the moving robot's margin."""
-        return self.params.min_separation_m + self.params.margin_m
+        """How near a robot that will not move (or is yielded to) a moving one may come (m):
+        the clearance, as between any two claims."""
+        return self.params.clearance_m
 
     def _reassign(self, dead: _Robot) -> None:
         """A robot down for good: its spot becomes an obstacle; its remaining work is split by
