@@ -85,8 +85,9 @@ def test_a_robot_stopped_mid_field_leaves_its_rows_to_the_others() -> None:
     assert fl["reassigned_rows"] >= 1
     assert fl["finished"] is True and fl["contacts"] == 0
     assert fl["min_separation_m"] >= 2.5
-    # On this small strip the stopped robot's own spot (3 m round it) is most of what is lost.
-    assert m["field"]["coverage_ratio"] >= 0.97
+    # On this small strip what is lost is the stopped robot's spot and a parked one's (work
+    # within 3.8 m of a robot that will not move is left: the clearance and 0.3 m).
+    assert m["field"]["coverage_ratio"] >= 0.96
 
 
 @pytest.mark.parametrize(

@@ -32,13 +32,17 @@ from shapely.geometry.base import BaseGeometry
 
 from altar.field.plan import FieldPlan
 from altar.field.space import TRANSIT, RouteBuilder, TransitSpace, cell_transit
-from altar.field.turns import TurnNeeds, turn_needs
+from altar.field.turns import TurnNeeds, corner_fits, turn_needs
 from altar.fleet.path import RobotPath
-from altar.fleet.work import ARC_TASK, FleetWork, Task, _split_by, split_work
+from altar.fleet.work import ARC_TASK, ROW_TASK, FleetWork, Task, _split_by, split_work
 from altar.vehicle.params import VehicleParams
 
 XY = tuple[float, float]
 
+#: A transit corner the corner planner cannot drive may be driven wide, up to this far from its
+#: vertex (m): the default law's join swings out where a corner has too little room (a 3.7 m
+#: excursion was seen at a 135° transit corner with a 2.2 m leg after it).
+SHARP_CORNER_REACH_M = 4.5
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
 #: where transits may go (they keep 0.1 m beyond the keep-out).
 CUT_EXTRA_M = 0.3
@@ -259,6 +263,8 @@ class Supervisor:
         p = r.path
         prm = self.params
         prev = r.spans[-1][0] if r.spans else None
+        if task.kind == ROW_TASK and not (prev is not None and task.lead_from == prev.id):
+            task = self._oriented(task, p.end)
         lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
         phase = 0 if task.kind == ARC_TASK else 1
         start = task.points[0]
@@ -271,6 +277,12 @@ class Supervisor:
             if task.lead:
                 for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
                     p.add(q, k, None, -1, phase)
+        elif math.dist(p.end, start) <= 2.0 * self.needs.min_leg_m:
+            # Close by (the convoy's approach ends where the row's line meets the innermost
+            # pass): one corner onto the row. On the row's own line, the row starts right there
+            # (a waypoint a few decimetres on would leave the corner no room).
+            if not _on_line(p.end, task.points[0], task.points[1]):
+                p.add(start, TRANSIT, None, -1, phase)
         elif math.dist(p.end, start) > 1e-6:
             pts = self._transit(p, task)
             for q in pts[:-1]:
@@ -280,6 +292,21 @@ class Supervisor:
         for q, k in zip(task.points[1:], task.kinds, strict=True):
             p.add_densified(q, k, lane, task.id, prm.piece_m, prm.hold_clear_m, phase)
         r.spans.append((task, i0, len(p.points) - 1))
+
+    def _oriented(self, task: Task, here: XY) -> Task:
+        """A row reached by a transit may be worked either way: towards a robot that will not
+        move when one stands near it (the row then ends at the cut round it and the robot leaves
+        sideways, never passing it), else from the end nearer to where the robot comes from."""
+        a, b = task.points[0], task.points[-1]
+        spots = list(self._obstacles.values())
+        near = self.params.clearance_m + self.needs.min_leg_m + CUT_EXTRA_M
+        if spots:
+            da = min(math.dist(a, q) for q in spots)
+            db = min(math.dist(b, q) for q in spots)
+            if min(da, db) < near:
+                flip = da < db
+                return _reversed(task) if flip else task
+        return _reversed(task) if math.dist(here, b) < math.dist(here, a) else task
 
     def _transit(self, p: RobotPath, task: Task) -> list[XY]:
         b = RouteBuilder()
@@ -342,8 +369,12 @@ class Supervisor:
         """The robot's claim: its position and the path from there to its grant end; the lanes
         of the rows in it."""
         p = r.path
-        if r.down or r.sent == 0:
+        coasting = r.down and abs(r.v) >= self.params.standing_mps
+        if r.sent == 0 or (r.down and not coasting) or r.done:
+            # Standing for good, or with nothing more to drive: only its spot (no rows: a robot
+            # parked at a row's end does not hold the rows beside it).
             return Point(r.pos), []
+        # A robot just stopped by a failsafe still brakes along its path: its claim stays.
         end = r.sent - 1
         pts = [r.pos, p.point_at(r.seg, r.s), *p.points[r.seg + 1 : end + 1]]
         lanes = [ln for ln in p.lanes[r.seg : end] if ln is not None]
@@ -352,7 +383,23 @@ class Supervisor:
             if math.dist(q, uniq[-1]) > 1e-9:
                 uniq.append(q)
         geom: BaseGeometry = LineString(uniq) if len(uniq) >= 2 else Point(uniq[0])
+        # A sharp corner of a transit may be driven wide (the law's join swings out where the
+        # corner has too little room): the claim holds a disc round it.
+        wide = [
+            Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
+            for j in range(max(r.seg + 1, 1), min(end, len(p.points) - 2) + 1)
+            if TRANSIT in (p.kinds[j - 1], p.kinds[j]) and not self._drivable(p.points, j)
+        ]
+        if wide:
+            geom = shapely.union_all([geom, *wide])
         return geom, lanes
+
+    def _drivable(self, points: Sequence[XY], j: int) -> bool:
+        """The corner planner can drive the corner at point j (it may take half of its shorter
+        leg); the planner's own test (field.turns.corner_fits)."""
+        room = 0.5 * min(math.dist(points[j - 1], points[j]), math.dist(points[j], points[j + 1]))
+        # 2 cm of slack: the planner's own transits step off by exactly min_leg (room = half).
+        return corner_fits(self.needs, math.radians(_turn_deg(points, j)), room + 0.02)
 
     def _conflicts(
         self,
@@ -518,7 +565,8 @@ class Supervisor:
         move (down or finished): its tasks are cut round their spots (the parts cut are dropped,
         `dropped_m`) and joined again by transits that keep clear of them."""
         for b in blockers:
-            self._obstacles.setdefault(b, self.robots[b].pos)
+            # Where it stands now: a robot stopped by a failsafe coasts on after it is reported.
+            self._obstacles[b] = self.robots[b].pos
         spots = [self._obstacles[b] for b in blockers]
         self._space = self._make_space()
         g = r.sent - 1
@@ -566,6 +614,29 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+def _reversed(t: Task) -> Task:
+    return Task(t.id, t.kind, t.points[::-1], t.kinds[::-1], t.est_s, t.lane_m, t.along_m)
+
+
+def _turn_deg(points: Sequence[XY], j: int) -> float:
+    """How far the path turns at point j (deg)."""
+    a, b, c = points[j - 1], points[j], points[j + 1]
+    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+    return abs(math.degrees(math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))))
+
+
+def _on_line(q: XY, a: XY, b: XY, tol_m: float = 0.05) -> bool:
+    """q lies on the line through a and b, behind a (a row's extension backwards)."""
+    d = math.dist(a, b)
+    if d <= 0:
+        return False
+    ux, uy = (b[0] - a[0]) / d, (b[1] - a[1]) / d
+    along = (q[0] - a[0]) * ux + (q[1] - a[1]) * uy
+    across = -(q[0] - a[0]) * uy + (q[1] - a[1]) * ux
+    return along <= 0.0 and abs(across) <= tol_m
 
 
 def _cut_tasks(
