@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -173,3 +174,28 @@ def _toml(d: dict[str, Any], prefix: str = "") -> str:
                 lines.append(f"[[{prefix}{k}]]")
                 lines += [f"{x} = {val(y)}" for x, y in item.items()]
     return "\n".join(lines) + "\n"
+
+
+def test_robot_aimed_faults_are_parsed_with_their_robot() -> None:
+    import tomllib
+
+    from altar.fleetwork.scenario import parse_fleet_scenario
+
+    data = tomllib.loads((DATA / "strip-fleet.toml").read_text())
+    data["field"]["file"] = str((DATA / "../../field/data/strip.geojson").resolve())
+    data["faults"] = {
+        "robot": [{"robot": "r2", "kind": "stop", "at_s": 30.0}],
+        "gps": [{"robot": "r1", "kind": "silence", "at_s": 10.0, "for_s": 2.0}],
+    }
+    fs = parse_fleet_scenario(data, "<test>")
+    stop, silence = sorted(fs.faults, key=lambda f: f.device, reverse=True)
+    assert (stop.robot, stop.kind, stop.at_s, stop.for_s) == ("r2", "stop", 30.0, math.inf)
+    assert (silence.robot, silence.device, silence.active(11.0), silence.active(12.5)) == (
+        "r1",
+        "gps",
+        True,
+        False,
+    )
+    # Each robot its own seed, so the robots' sensor noises differ.
+    a, b = (fs.scenario_for(k, fs.base.start) for k in range(2))
+    assert b.seed == a.seed + 1
