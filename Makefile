@@ -8,7 +8,7 @@ CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src
         src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure \
         src/altar/study/distribution.py src/altar/study/sampler.py src/altar/study/tomlfile.py \
         src/altar/study/summary.py \
-        src/altar/mission/session.py src/altar/rtk/rtcm.py src/altar/rtk/fragments.py \
+        src/altar/mission/session.py src/altar/mission/run.py src/altar/rtk/rtcm.py src/altar/rtk/fragments.py \
         src/altar/rtk/age.py
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz

@@ -173,6 +173,11 @@ class MccClient:
     def closed(self) -> bool:
         return self._closed is not None
 
+    def set_system_error_listener(self, listener: Callable[[int], None] | None) -> None:
+        """Call `listener(code)` for each system error as it is decoded — in stream order with
+        the responses, which `system_errors()` (a queue of its own) cannot promise."""
+        self._on_system_error = listener
+
     # ---------------------------------------------------------------- requests
     async def request(self, make: Callable[[int], Request], *, check: bool = True) -> Response:
         """Send `make(header)` and await its response; CommandRefused if its error byte ≠ 0."""

@@ -1,7 +1,7 @@
 """`altar mcc`: the dummy MCC of appendix B, one protocol command per subcommand.
 
 Exit status: 0 success, 1 the robot refused (the message names the error code), 2 usage, file or
-connection errors.
+connection errors. `altar mcc run` adds 3 (failsafe stop) and 4 (link lost, robot restarted).
 """
 
 from __future__ import annotations
@@ -65,6 +65,34 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (value > 0.0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number > 0")
+    return value
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT (e.g. 127.0.0.1:7310)")
+    return host.strip("[]"), int(port)
+
+
+def robot_address(args: argparse.Namespace) -> tuple[str, int]:
+    """--robot HOST:PORT, or its aliases --host / --port; both forms at once must agree."""
+    host: str | None = args.host
+    port: int | None = args.port
+    if args.robot is not None:
+        r_host, r_port = args.robot
+        if (host is not None and host != r_host) or (port is not None and port != r_port):
+            raise UsageError(
+                f"--robot {r_host}:{r_port} disagrees with --host/--port; give one of them"
+            )
+        return r_host, r_port
+    return host or DEFAULT_HOST, DEFAULT_PORT if port is None else port
+
+
 def _non_negative_int(text: str) -> int:
     value = int(text)
     if value < 0:
@@ -91,8 +119,17 @@ def register(sub: Any) -> None:
         "Exit 0 on success, 1 when the robot refuses (the error code is named), 2 on usage, "
         "file or connection errors.",
     )
-    p.add_argument("--host", default=DEFAULT_HOST, help=f"robot address (default {DEFAULT_HOST})")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
+    p.add_argument(
+        "--robot",
+        type=_host_port,
+        metavar="HOST:PORT",
+        help=f"the robot's MCC address, as for `altar dashboard` (default "
+        f"{DEFAULT_HOST}:{DEFAULT_PORT})",
+    )
+    p.add_argument("--host", help=f"the robot's address (alias of --robot's HOST; {DEFAULT_HOST})")
+    p.add_argument(
+        "--port", type=int, help=f"the robot's port (alias of --robot's PORT; {DEFAULT_PORT})"
+    )
     p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the robot")
     p.add_argument(
         "--tls",
@@ -139,6 +176,42 @@ def register(sub: Any) -> None:
     send.add_argument("--force", action="store_true", help="set manual first if in auto")
     send.add_argument("--start", action="store_true", help="set auto once the route is in")
     send.set_defaults(func=_runner(_route_send))
+
+    run = msub.add_parser(
+        "run",
+        help="drive a whole route: send it, start auto, follow it to the end",
+        description="Sends ROUTE (as `route send`: all or nothing, verified), sets auto and "
+        "stays connected so the robot's link stays alive, printing progress on stderr "
+        "(segment i/N, % of the route's length, ETA; a bar on a terminal). Finished means "
+        "Guidance bit2 (route active) cleared in auto, then standstill. Ctrl-C sends Abort. "
+        "Exit 0 finished; 1 the robot refused (e.g. auto without calibration or RTK) or the "
+        "run was interrupted (Abort, manual drive, mode set by another MCC); 2 usage, file or "
+        "connection errors; 3 failsafe stop (the system error is named); 4 link lost or the "
+        "robot restarted (system error 0x09).",
+    )
+    run.add_argument("file", type=Path, metavar="ROUTE", help="route file (.csv or .toml)")
+    run.add_argument("--force", action="store_true", help="set manual first if in auto")
+    run.add_argument(
+        "--hz",
+        type=_rate_hz,
+        default=5.0,
+        help="Guidance and Differential status rate (default 5 Hz)",
+    )
+    run.add_argument(
+        "--status-timeout",
+        type=_positive,
+        default=3.0,
+        metavar="S",
+        help="no Guidance status for S seconds means the link is lost (default 3)",
+    )
+    run.add_argument(
+        "--progress-every",
+        type=_positive,
+        default=10.0,
+        metavar="S",
+        help="without a terminal: a progress line every S seconds and per segment (default 10)",
+    )
+    run.set_defaults(func=_runner(_run))
 
     mode = msub.add_parser("mode", help="get or set the operation mode")
     modesub = mode.add_subparsers(dest="mode_command", metavar="ACTION", required=True)
@@ -211,8 +284,11 @@ async def _session(
     action: Callable[[MccClient, argparse.Namespace], Awaitable[int]], args: argparse.Namespace
 ) -> int:
     try:
-        if args.mcc_command == "route":
+        args.host, args.port = robot_address(args)
+        if args.mcc_command in ("route", "run"):
             args.points = read_route(args.file)  # before connecting: a bad file costs nothing
+            if args.mcc_command == "run" and len(merged_route(args.points)) < 2:
+                raise UsageError(f"{args.file}: a route to run needs at least two waypoints")
         tls: dict[str, Any] = {}
         if args.tls is not None:
             from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
@@ -224,7 +300,11 @@ async def _session(
                 }
             except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
                 raise UsageError(f"--tls {args.tls}: {e}") from None
-        client = await MccClient.connect(args.host, args.port, timeout_s=args.timeout, **tls)
+        # `run` holds the link for a whole route: a keep-alive well inside any link timeout.
+        keepalive_s = 0.5 if args.mcc_command == "run" else 1.0
+        client = await MccClient.connect(
+            args.host, args.port, timeout_s=args.timeout, keepalive_s=keepalive_s, **tls
+        )
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
@@ -241,7 +321,7 @@ async def _session(
         return 2
     except (ConnectionLost, OSError, TimeoutError) as e:
         print(f"{PROG}: connection to {args.host}:{args.port} lost: {e}", file=sys.stderr)
-        return 2
+        return 4 if args.mcc_command == "run" else 2
     finally:
         await client.close()
 
@@ -377,10 +457,41 @@ async def _waypoint_list(c: MccClient, args: argparse.Namespace) -> int:
 
 async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
     points: list[tuple[float, float]] = args.points
+    expected = await send_route(c, points, args.force)
+    if expected is None:
+        return 1
+    if args.start:
+        await c.set_mode(Mode.AUTO)
+    merged = len(points) - len(expected)
+    note = f" ({merged} merged into their predecessor, closer than 0.1 m)" if merged else ""
+    print(f"route sent: {len(expected)} waypoints{note}" + ("; auto started" if args.start else ""))
+    if args.start:
+        print(LINK_LOSS_HINT, file=sys.stderr)
+    return 0
+
+
+async def _run(c: MccClient, args: argparse.Namespace) -> int:
+    from altar.mission.runner import RunOptions, drive_route
+
+    expected = await send_route(c, args.points, args.force)
+    if expected is None:
+        return 1
+    print(f"route sent: {len(expected)} waypoints", file=sys.stderr)
+    options = RunOptions(
+        status_hz=args.hz, line_every_s=args.progress_every, status_timeout_s=args.status_timeout
+    )
+    return await drive_route(c, expected, options)
+
+
+async def send_route(
+    c: MccClient, points: list[tuple[float, float]], force: bool
+) -> tuple[tuple[float, float], ...] | None:
+    """Clear, add every point, read back and compare: the route as the robot holds it (close
+    points merged), or None after printing why not (the robot's list is cleared again)."""
     if await c.get_mode() == Mode.AUTO:
-        if not args.force:
+        if not force:
             print(f"{PROG}: the robot is in auto; --force sets manual first", file=sys.stderr)
-            return 1
+            return None
         await c.set_mode(Mode.MANUAL)
     await c.clear_waypoints()
     for i, (lat, lon) in enumerate(points, 1):
@@ -393,7 +504,7 @@ async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
                 "the robot's list was cleared",
                 file=sys.stderr,
             )
-            return 1
+            return None
     expected = tuple(merged_route(points))
     got = await c.get_waypoints(1, 0)
     if got.points != expected:
@@ -407,15 +518,8 @@ async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
             f"{len(got.points)}, expected {len(expected)}); the robot's list was cleared",
             file=sys.stderr,
         )
-        return 1
-    if args.start:
-        await c.set_mode(Mode.AUTO)
-    merged = len(points) - len(expected)
-    note = f" ({merged} merged into their predecessor, closer than 0.1 m)" if merged else ""
-    print(f"route sent: {len(expected)} waypoints{note}" + ("; auto started" if args.start else ""))
-    if args.start:
-        print(LINK_LOSS_HINT, file=sys.stderr)
-    return 0
+        return None
+    return expected
 
 
 async def _clear_quietly(c: MccClient) -> None:
@@ -443,8 +547,9 @@ async def _mode_set(c: MccClient, args: argparse.Namespace) -> int:
 #: gone for its link timeout as lost (docs/safety.md).
 LINK_LOSS_HINT = (
     "note: this MCC disconnects now; a robot with link_loss = hold stops after its link "
-    "timeout (5 s) — keep a session open (e.g. `altar mcc subscribe guidance --hz 1`) or run "
-    "the robot with link_loss = continue"
+    "timeout (5 s) — `altar mcc run ROUTE` keeps the link for the whole route; or keep a "
+    "session open (e.g. `altar mcc subscribe guidance --hz 1`), or run the robot with "
+    "link_loss = continue"
 )
 
 
