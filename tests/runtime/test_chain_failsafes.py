@@ -237,3 +237,21 @@ def test_heading_rejected_for_half_a_second_stops_with_0x05():
     assert stop is not None and stop.stop_reason == StopReason.HEADING_LOST
     assert t - t_fault == pytest.approx(0.55, abs=0.1)
     assert stop.v_mps == 0.0 and chain.mode == MODE_MANUAL
+
+
+def test_entering_a_keep_out_area_of_the_geofence_stops():
+    fence = ((-1.0, -5.0), (50.0, -5.0), (50.0, 5.0), (-1.0, 5.0))
+    hole = ((20.0, -1.0), (22.0, -1.0), (22.0, 1.0), (20.0, 1.0))
+    chain = _chain(geofence_local=fence, geofence_holes_local=(hole,))
+    outs, t = _run(chain, 0.0, 19.5)  # x follows t: up to the hole's edge at x = 20
+    assert all(o.stop_reason is None for o in outs)
+    outs, _ = _run(chain, t, t + 1.0)
+    first_out = next(i for i, o in enumerate(outs) if o.stop_reason is not None)
+    assert outs[first_out].alerts == (StopReason.SAFETY_STOP,)
+    assert chain.stop_detail == "entered a keep-out area of the geofence"
+    assert 20.0 < 19.5 + DT * (first_out + 1) <= 20.0 + 2 * DT
+
+
+def test_keep_out_rings_need_a_fence():
+    with pytest.raises(ValueError, match="needs a geofence_local"):
+        FailsafeParams(geofence_holes_local=(((0.0, 0.0), (1.0, 0.0), (1.0, 1.0)),))

@@ -203,6 +203,32 @@ def register(sub: Any) -> None:
         help="serve the run live to Foxglove or Lichtblick over WebSocket (default "
         "127.0.0.1:8765; another address needs --insecure)",
     )
+    fence = p.add_argument_group(
+        "geofence",
+        "a field file as the geofence (docs/field.md, 'Geofence'): waypoints outside it or in "
+        "a hole are refused (0x03); the vehicle's centre leaving it or entering a hole is a "
+        "safety stop (0x08). Replaces robot.toml's [mission] geofence.",
+    )
+    fence.add_argument(
+        "--geofence",
+        metavar="FIELD",
+        help="field file (GeoJSON, KML, WKT, ISOXML TASKDATA.XML); its holes are keep-out areas",
+    )
+    fence.add_argument(
+        "--geofence-margin",
+        type=float,
+        default=None,
+        metavar="M",
+        help="how far (m) the vehicle's centre may go past the field's edge or into a hole "
+        "before the stop (default 0.5; negative: that far inside)",
+    )
+    fence.add_argument(
+        "--geofence-part",
+        type=int,
+        default=None,
+        metavar="N",
+        help="which polygon of a file holding several (1-based)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
 
@@ -276,6 +302,27 @@ def mavlink_options(args: argparse.Namespace, base: Any = None) -> Any:
     if state:
         m = replace(m, state_dir=Path(state))
     return m
+
+
+def geofence_options(args: argparse.Namespace, planner: Any) -> Any:
+    """The planner's configuration with --geofence FIELD applied (ValueError names the file);
+    without --geofence the configuration's own. A fence needs the mission frame from the start:
+    without a configured origin the fence's first vertex becomes it."""
+    from dataclasses import replace
+
+    from altar.field.fence import DEFAULT_GEOFENCE_MARGIN_M
+    from altar.fieldwork.fence import load_geofence
+
+    path = getattr(args, "geofence", None)
+    margin = getattr(args, "geofence_margin", None)
+    part = getattr(args, "geofence_part", None)
+    if path is None:
+        if margin is not None or part is not None:
+            raise ValueError("--geofence-margin and --geofence-part need --geofence FIELD")
+        return planner
+    fence = load_geofence(path, DEFAULT_GEOFENCE_MARGIN_M if margin is None else margin, part)
+    origin = planner.origin if planner.origin is not None else fence.exterior[0]
+    return replace(planner, origin=origin, geofence=fence.exterior, geofence_holes=fence.holes)
 
 
 DEFAULT_RECORD_MAX_MB = 100.0
@@ -359,6 +406,14 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
+    from altar.runtime.planner_node import PlannerConfig
+
+    try:
+        # The simulated robot's mission frame is the scenario's origin.
+        planner = geofence_options(args, PlannerConfig(origin=scenario.origin))
+    except ValueError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
     options = SimulatedRobotOptions(
         scenario=scenario,
         time_scale=args.time_scale,
@@ -382,6 +437,7 @@ def run(args: argparse.Namespace) -> int:
         record=record,
         mavlink=mavlink,
         ntrip=ntrip,
+        planner=planner,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))

@@ -27,7 +27,7 @@ from altar.estimation.measurements import (
 )
 from altar.guidance.base import NO_DIAGNOSTICS, Controller, Diagnostics, RouteView
 from altar.planning.route import Route
-from altar.planning.segments import inside_polygon
+from altar.planning.segments import inside_fence
 
 MODE_AUTO = 1
 MODE_MANUAL = 2
@@ -224,14 +224,17 @@ class OnboardChain:
         else:
             self._stuck_since_s = None
         if fs.geofence_local and est.has_position:
-            inside = inside_polygon(fs.geofence_local, est.x_m, est.y_m)
+            inside = inside_fence(fs.geofence_local, fs.geofence_holes_local, est.x_m, est.y_m)
+            in_hole = inside_fence(fs.geofence_local, (), est.x_m, est.y_m) and not inside
             left = self._inside_fence and not inside
             self._inside_fence = inside
             # Leaving stops in any mode; outside, auto is stopped again at once, while manual
             # driving stays possible so the operator can bring the vehicle back in.
             moving = out.v_mps != 0.0 or abs(est.v_mps) > 0.01
             if (left and moving) or (not inside and out.mode == MODE_AUTO and moving):
-                return StopReason.SAFETY_STOP, "left the geofence"
+                return StopReason.SAFETY_STOP, (
+                    "entered a keep-out area of the geofence" if in_hole else "left the geofence"
+                )
         if out.mode == MODE_AUTO and out.segment_index >= 0:
             xte = abs(out.diagnostics.cross_track_m)
             seg = self.route.segment(out.segment_index)

@@ -59,6 +59,8 @@ class FailsafeParams:
     max_xte_abort_m: float | None = None
     #: Geofence in the local frame (m); leaving it → stop within the cycle, 0x08. Empty: none.
     geofence_local: tuple[tuple[float, float], ...] = ()
+    #: Keep-out rings inside the geofence (a field's holes, m): entering one stops like leaving.
+    geofence_holes_local: tuple[tuple[tuple[float, float], ...], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("position_bridge_s", "heading_timeout_s", "vehicle_feedback_timeout_s"):
@@ -72,6 +74,10 @@ class FailsafeParams:
             raise ValueError(f"FailsafeParams.max_xte_abort_m {self.max_xte_abort_m!r} must be > 0")
         if self.geofence_local and len(self.geofence_local) < 3:
             raise ValueError("FailsafeParams.geofence_local needs at least 3 vertices")
+        if self.geofence_holes_local and not self.geofence_local:
+            raise ValueError("FailsafeParams.geofence_holes_local needs a geofence_local")
+        if any(len(h) < 3 for h in self.geofence_holes_local):
+            raise ValueError("FailsafeParams.geofence_holes_local: each ring needs 3 vertices")
         if not 0.0 < self.slow_speed_scale <= 1.0:
             raise ValueError(
                 f"FailsafeParams.slow_speed_scale {self.slow_speed_scale!r} is not in (0, 1]"

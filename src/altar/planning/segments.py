@@ -44,6 +44,13 @@ def change_segment_distance(
     return min(max(x, floor_m), segment_length_m / 2.0)
 
 
+def inside_fence(
+    exterior: Sequence[Point], holes: Sequence[Sequence[Point]], x: float, y: float
+) -> bool:
+    """Inside a geofence: inside its exterior ring and in none of its keep-out rings (holes)."""
+    return inside_polygon(exterior, x, y) and not any(inside_polygon(h, x, y) for h in holes)
+
+
 def inside_polygon(polygon: Sequence[Point], x: float, y: float) -> bool:
     """Even-odd ray casting: is (x, y) inside the polygon (vertices in the same plane, m)?"""
     inside = False

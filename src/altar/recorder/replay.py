@@ -239,7 +239,8 @@ def setup_from_robot_config(path: Path, recorded: ChainSetup) -> ChainSetup:
     if rt.planner.geofence and rt.planner.origin is not None:
         frame = LocalFrame.at(*rt.planner.origin)
         fence = tuple(frame.to_local(*p) for p in rt.planner.geofence)
-        failsafe = replace(failsafe, geofence_local=fence)
+        holes = tuple(tuple(frame.to_local(*p) for p in h) for h in rt.planner.geofence_holes)
+        failsafe = replace(failsafe, geofence_local=fence, geofence_holes_local=holes)
     estimator = estimator_for_controller(rt.controller)
     params = (
         plain(FusionParams(antenna_m=rt.antenna_m, half_track_m=rt.vehicle.half_track_m))

@@ -14,6 +14,8 @@ from typing import Any
 
 from altar.control.failsafe import FailsafeParams
 from altar.estimation.select import ESTIMATORS
+from altar.field.fence import DEFAULT_GEOFENCE_MARGIN_M
+from altar.fieldwork.fence import load_geofence
 from altar.mavlink.config import MavlinkConfig, parse_url
 from altar.rtk.ntrip_config import NtripConfig
 from altar.runtime.controller_node import ControllerConfig
@@ -47,7 +49,13 @@ class RobotConfig:
 
 
 _SCHEMA: dict[str, set[str]] = {
-    "mission": {"origin", "max_waypoint_distance_m", "geofence"},
+    "mission": {
+        "origin",
+        "max_waypoint_distance_m",
+        "geofence",
+        "geofence_margin_m",
+        "geofence_part",
+    },
     "controller": {
         "name",
         "estimator",
@@ -117,15 +125,38 @@ def parse_robot_config(data: Mapping[str, Any], source: str, base_dir: Path) -> 
             if not isinstance(o, Mapping) or set(o) != {"lat", "lon"}:
                 raise fail("mission.origin", "must be { lat = …, lon = … }")
             origin = (float(o["lat"]), float(o["lon"]))
-        fence = tuple(
-            (float(p[0]), float(p[1])) for p in _get(m, "geofence", list, [], source + ": mission")
-        )
+        fence_value = _get(m, "geofence", (list, str), [], source + ": mission")
+        holes: tuple[tuple[tuple[float, float], ...], ...] = ()
+        if isinstance(fence_value, str):
+            # A field file (relative to this file): its boundary with a margin, holes keep-out.
+            fence_file = load_geofence(
+                base_dir / fence_value,
+                float(
+                    _get(
+                        m,
+                        "geofence_margin_m",
+                        (int, float),
+                        DEFAULT_GEOFENCE_MARGIN_M,
+                        source + ": mission",
+                    )
+                ),
+                _get(m, "geofence_part", int, None, source + ": mission"),
+            )
+            fence, holes = fence_file.exterior, fence_file.holes
+            if origin is None:
+                origin = fence[0]  # the fence needs the mission frame from the start
+        else:
+            for key in ("geofence_margin_m", "geofence_part"):
+                if key in m:
+                    raise fail(f"mission.{key}", "applies to a geofence field file only")
+            fence = tuple((float(p[0]), float(p[1])) for p in fence_value)
         planner = PlannerConfig(
             origin=origin,
             max_waypoint_distance_m=float(
                 _get(m, "max_waypoint_distance_m", (int, float), 2000.0, source + ": mission")
             ),
             geofence=fence,
+            geofence_holes=holes,
         )
         c = t["controller"]
         where = source + ": controller"

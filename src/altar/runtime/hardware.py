@@ -49,12 +49,13 @@ def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) 
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
         )
     try:
-        from altar.cli.robot_cmd import mavlink_options, ntrip_options
+        from altar.cli.robot_cmd import geofence_options, mavlink_options, ntrip_options
 
         runtime_config = replace(
             runtime_config,
             mavlink=mavlink_options(args, runtime_config.mavlink),
             ntrip=ntrip_options(args, runtime_config.ntrip),
+            planner=geofence_options(args, runtime_config.planner),
         )
     except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)

@@ -27,6 +27,8 @@ class PlannerConfig:
     max_waypoint_distance_m: float = 2000.0
     #: Optional geofence polygon, (lat, lon) vertices.
     geofence: tuple[tuple[float, float], ...] = ()
+    #: Keep-out areas inside the geofence (a field's holes), (lat, lon) rings.
+    geofence_holes: tuple[tuple[tuple[float, float], ...], ...] = ()
     capacity: int = 65535
 
     def __post_init__(self) -> None:
@@ -36,6 +38,11 @@ class PlannerConfig:
             )
         if self.geofence and len(self.geofence) < 3:
             raise ValueError(f"a geofence needs at least 3 vertices, got {len(self.geofence)}")
+        if self.geofence_holes and not self.geofence:
+            raise ValueError("geofence keep-out areas need a geofence")
+        for i, hole in enumerate(self.geofence_holes, 1):
+            if len(hole) < 3:
+                raise ValueError(f"geofence keep-out area {i} needs at least 3 vertices")
 
 
 class WaypointPlannerNode:
@@ -49,8 +56,9 @@ class WaypointPlannerNode:
             LocalFrame.at(*config.origin) if config.origin is not None else None
         )
         self._fence_local: list[tuple[float, float]] = []
+        self._holes_local: list[list[tuple[float, float]]] = []
         if self.frame is not None and config.geofence:
-            self._fence_local = [self.frame.to_local(*p) for p in config.geofence]
+            self._localise_fence(self.frame)
         #: Called after a clear (the controller stops a vehicle in auto).
         self.on_cleared: Callable[[], None] | None = None
 
@@ -71,12 +79,19 @@ class WaypointPlannerNode:
                 f"origin (max {self.config.max_waypoint_distance_m:.0f} m)"
             )
         if self.config.geofence:
-            fence = self._fence_local or [frame.to_local(*p) for p in self.config.geofence]
+            fence, holes = self._fence_in(frame)
             if not inside_polygon(fence, x, y):
                 return (
                     ADD_OUT_OF_RANGE,
                     f"waypoint {lat_deg:.7f}, {lon_deg:.7f} is outside the geofence",
                 )
+            for i, hole in enumerate(holes, 1):
+                if inside_polygon(hole, x, y):
+                    return (
+                        ADD_OUT_OF_RANGE,
+                        f"waypoint {lat_deg:.7f}, {lon_deg:.7f} is inside keep-out area {i} "
+                        "of the geofence",
+                    )
         before = len(self.route)
         try:
             published = self.route.add(x, y)
@@ -85,7 +100,7 @@ class WaypointPlannerNode:
         if self.frame is None:
             self.frame = frame
             if self.config.geofence:
-                self._fence_local = [frame.to_local(*p) for p in self.config.geofence]
+                self._localise_fence(frame)
         if len(self.route) > before:
             self._geo.append((lat_deg, lon_deg))
         self.topics.waypoint.publish(Waypoint(lat_deg, lon_deg), self._clock())
@@ -93,11 +108,25 @@ class WaypointPlannerNode:
             self._publish(published)
         return ADD_OK, ""
 
+    def _localise_fence(self, frame: LocalFrame) -> None:
+        self._fence_local, self._holes_local = self._fence_in(frame, cached=False)
+
+    def _fence_in(
+        self, frame: LocalFrame, cached: bool = True
+    ) -> tuple[list[tuple[float, float]], list[list[tuple[float, float]]]]:
+        """The geofence and its keep-out rings in `frame` (the mission's: kept)."""
+        if cached and frame is self.frame and self._fence_local:
+            return self._fence_local, self._holes_local
+        fence = [frame.to_local(*p) for p in self.config.geofence]
+        holes = [[frame.to_local(*p) for p in h] for h in self.config.geofence_holes]
+        return fence, holes
+
     def clear_waypoints(self) -> None:
         self.route.clear()
         self._geo.clear()
         if self.config.origin is None:
             self.frame = None
+            self._fence_local, self._holes_local = [], []
         self.topics.line_segment.publish(INVALID_SEGMENT, self._clock())
         if self.on_cleared is not None:
             self.on_cleared()

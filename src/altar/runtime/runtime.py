@@ -136,8 +136,10 @@ class Runtime:
         if config.planner.geofence:
             if self.planner.frame is None:
                 raise ValueError("a geofence needs a configured mission origin")
-            fence = tuple(self.planner.frame.to_local(*p) for p in config.planner.geofence)
-            failsafe = replace(failsafe, geofence_local=fence)
+            to_local = self.planner.frame.to_local
+            fence = tuple(to_local(*p) for p in config.planner.geofence)
+            holes = tuple(tuple(to_local(*p) for p in h) for h in config.planner.geofence_holes)
+            failsafe = replace(failsafe, geofence_local=fence, geofence_holes_local=holes)
         chain = OnboardChain(
             make_controller(config.controller),
             estimator_factory(config.controller, config),

@@ -92,6 +92,8 @@ class SimulatedRobotOptions:
     correction_timeout_s: float = 10.0
     #: The flight recorder (altar.recorder): an MCAP file, and/or Foxglove's live view.
     record: RecordOptions | None = None
+    #: The mission configuration (origin, geofence); None: the scenario's origin, no fence.
+    planner: PlannerConfig | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_scale <= 1000.0:
@@ -127,7 +129,7 @@ class SimulatedRobot:
         )
         # The robot's configuration (its robot.toml): the scenario's [robot] table, not the truth.
         self.config = RuntimeConfig(
-            planner=PlannerConfig(origin=sc.origin),
+            planner=options.planner or PlannerConfig(origin=sc.origin),
             controller=options.controller or sc.controller,
             estimator=sc.robot.estimator,
             speed_scale=sc.speed_scale,
