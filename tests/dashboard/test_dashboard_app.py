@@ -96,8 +96,9 @@ def test_vendored_libraries_ship_their_licences() -> None:
 def test_websocket_snapshot_then_telemetry_and_commands() -> None:
     async def test(url: str, robot: FakeRobot) -> None:
         async with connect(url.replace("http", "ws") + "ws") as ws:
-            first = [json.loads(await ws.recv()) for _ in range(5)]
-            assert [m["type"] for m in first] == ["link", "frame", "route", "history", "telemetry"]
+            first = [json.loads(await ws.recv()) for _ in range(7)]
+            kinds = [m["type"] for m in first]
+            assert kinds == ["link", "frame", "route", "history", "telemetry", "field", "coverage"]
             if first[0]["state"] != "connected":
                 await next_of(ws, "link", state="connected")
             tel = await next_of(ws, "telemetry")

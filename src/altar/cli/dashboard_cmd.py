@@ -61,6 +61,25 @@ def register(sub: Any) -> None:
         metavar="NAME",
         help="client certificate to present, DIR/clients/NAME.crt (default mcc)",
     )
+    p.add_argument(
+        "--field",
+        metavar="FILE",
+        help="a field file to show at start (GeoJSON, KML, WKT, ISOXML); the page can load "
+        "another, plan it and send the route (docs/dashboard.md)",
+    )
+    p.add_argument(
+        "--geofence",
+        metavar="FIELD",
+        help="draw this field file as the robot's geofence (as `altar robot --geofence` loads it; "
+        "the dashboard cannot read the robot's fence over the protocol)",
+    )
+    p.add_argument(
+        "--geofence-margin",
+        type=float,
+        default=None,
+        metavar="M",
+        help="the margin the robot applies to --geofence (default 0.5 m, as altar robot)",
+    )
     p.set_defaults(func=run)
 
 
@@ -89,10 +108,36 @@ def run(args: argparse.Namespace) -> int:
             except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
                 raise ValueError(f"--tls {args.tls}: {e}") from None
             tls["server_hostname"] = ROBOT_HOSTNAME
-    except ValueError as e:
+        fence = None
+        if args.geofence_margin is not None and not args.geofence:
+            raise ValueError("--geofence-margin needs --geofence FIELD")
+        if args.geofence:
+            from altar.field.fence import DEFAULT_GEOFENCE_MARGIN_M
+            from altar.fieldwork.fence import load_geofence
+
+            margin = args.geofence_margin
+            fence = load_geofence(
+                args.geofence, DEFAULT_GEOFENCE_MARGIN_M if margin is None else margin
+            )
+        field_text = None
+        if args.field:
+            try:
+                field_text = Path(args.field).read_text(encoding="utf-8-sig")
+            except (OSError, UnicodeDecodeError) as e:
+                raise ValueError(f"--field {args.field}: cannot read: {e}") from None
+    except ValueError as e:  # FieldError is one
         print(f"altar dashboard: {e}", file=sys.stderr)
         return 2
     dashboard = Dashboard(*robot, origin=origin, **tls)
+    if fence is not None:
+        dashboard.set_geofence(fence)
+    if field_text is not None:
+        try:
+            first = dashboard.fields.load_field(field_text, args.field, dashboard.telemetry.frame)
+        except ValueError as e:
+            print(f"altar dashboard: {e}", file=sys.stderr)
+            return 2
+        dashboard.telemetry.ensure_frame(*first)
 
     def ready(url: str) -> None:
         print(f"altar dashboard: {url} (robot {robot[0]}:{robot[1]})", flush=True)

@@ -8,17 +8,16 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import csv
 import json
 import math
 import sys
 import time
-import tomllib
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
 from altar.client import CommandRefused, ConnectionLost, MccClient
+from altar.mission.routefile import RouteFileError, parse_route
 from altar.protocol import (
     MODE_NAMES,
     MODES_BY_NAME,
@@ -39,10 +38,6 @@ from altar.protocol import (
     Status,
 )
 from altar.protocol.codes import (
-    MAX_LAT_DEG,
-    MAX_LON_DEG,
-    MIN_LAT_DEG,
-    MIN_LON_DEG,
     system_error_meaning,
 )
 from altar.protocol.route import merged_route
@@ -335,46 +330,10 @@ def read_route(path: Path) -> list[tuple[float, float]]:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise UsageError(f"cannot read route file {path}: {e}") from None
-    if path.suffix.lower() == ".toml":
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise UsageError(f"{path}: {e}") from None
-        rows = data.get("waypoints_geo")
-        if not isinstance(rows, list):
-            raise UsageError(f"{path}: no waypoints_geo = [[lat, lon], …] array")
-        points = []
-        for i, row in enumerate(rows, 1):
-            if not (isinstance(row, list) and len(row) == 2):
-                raise UsageError(f"{path}: waypoints_geo[{i}] = {row!r} is not [lat, lon]")
-            points.append(_check_point(f"{path}: waypoints_geo[{i}]", row[0], row[1]))
-        return points
-    reader = csv.reader(text.splitlines())
-    header = next(reader, None)
-    names = [h.strip().lower() for h in header or []]
-    if "lat" not in names or "lon" not in names:
-        raise UsageError(f"{path}: the first line must be a CSV header with lat and lon columns")
-    i_lat, i_lon = names.index("lat"), names.index("lon")
-    points = []
-    for n, row in enumerate(reader, 2):
-        if not row or not "".join(row).strip():
-            continue
-        if len(row) <= max(i_lat, i_lon):
-            raise UsageError(f"{path}: line {n}: {','.join(row)!r} lacks lat or lon")
-        points.append(_check_point(f"{path}: line {n}", row[i_lat], row[i_lon]))
-    return points
-
-
-def _check_point(where: str, lat: object, lon: object) -> tuple[float, float]:
     try:
-        la, lo = float(lat), float(lon)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise UsageError(f"{where}: {lat!r}, {lon!r} are not numbers") from None
-    if not (math.isfinite(la) and MIN_LAT_DEG <= la <= MAX_LAT_DEG):
-        raise UsageError(f"{where}: latitude {la!r} is outside [-80, 84]")
-    if not (math.isfinite(lo) and MIN_LON_DEG <= lo <= MAX_LON_DEG):
-        raise UsageError(f"{where}: longitude {lo!r} is outside [-180, 180]")
-    return la, lo
+        return parse_route(text, str(path), toml=path.suffix.lower() == ".toml")
+    except RouteFileError as e:
+        raise UsageError(str(e)) from None
 
 
 # --------------------------------------------------------------------------- statuses as JSON

@@ -28,6 +28,7 @@ from altar.protocol import (
     SensorId,
     system_error_meaning,
 )
+from altar.protocol.route import merged_route
 
 log = logging.getLogger("altar.dashboard")
 
@@ -296,6 +297,8 @@ class RobotLink:
                 )
             elif name == "clear_waypoints":
                 await asyncio.wait_for(client.clear_waypoints(), COMMAND_TIMEOUT_S)
+            elif name in ("move_waypoint", "delete_waypoint"):
+                return await self.replace_route(self._edited_route(name, args), name)
             else:
                 raise ValueError(f"unknown command {name!r}")
         except CommandRefused as e:
@@ -317,6 +320,82 @@ class RobotLink:
         reply.update(ok=True, text="accepted")
         if name == "set_mode":
             reply["mode"] = int(MODES_BY_NAME[str(args["mode"])])
+        return reply
+
+    def _edited_route(self, name: str, args: dict[str, Any]) -> list[tuple[float, float]]:
+        """The robot's route with one waypoint moved to (x, y) map metres, or deleted."""
+        route = list(self.telemetry.route)
+        index = args.get("index")
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(route):
+            raise ValueError(f"waypoint index {index!r} is not in the route (0..{len(route) - 1})")
+        if name == "delete_waypoint":
+            del route[index]
+        else:
+            route[index] = self.telemetry.latlon(_finite(args, "x"), _finite(args, "y"))
+        return route
+
+    def driving_refusal(self) -> str | None:
+        """Why the route may not be replaced now (the robot drives it in auto), or None."""
+        g = self.telemetry.guidance
+        if (
+            g is not None
+            and g.mode == MODES_BY_NAME["auto"]
+            and g.flags & GuidanceFlag.ROUTE_ACTIVE
+        ):
+            return (
+                "the robot is driving this route in auto: editing it means clearing and "
+                "resending it, which would stop the vehicle — Abort (or set manual) first"
+            )
+        return None
+
+    async def replace_route(self, points: list[tuple[float, float]], name: str) -> dict[str, Any]:
+        """Clear the robot's list, add `points` (lat, lon) one by one and read them back: all or
+        nothing (on a refusal the list is cleared again and the reply names the waypoint)."""
+        reply: dict[str, Any] = {"type": "reply", "cmd": name, "ok": False}
+        client = self.client
+        if client is None or client.closed:
+            reply["text"] = f"no link to the robot ({self.robot}): {self.reason or self.state}"
+            return reply
+        why = self.driving_refusal()
+        if why is not None:
+            reply.update(text=why, refused=True)
+            return reply
+        try:
+            await asyncio.wait_for(client.clear_waypoints(), COMMAND_TIMEOUT_S)
+            for i, (lat, lon) in enumerate(points, 1):
+                try:
+                    await asyncio.wait_for(client.add_waypoint(lat, lon), COMMAND_TIMEOUT_S)
+                except CommandRefused as e:
+                    with contextlib.suppress(CommandRefused):
+                        await asyncio.wait_for(client.clear_waypoints(), COMMAND_TIMEOUT_S)
+                    text = explain_refusal("add_waypoint", e.code, self.telemetry.guidance)
+                    reply.update(
+                        code=e.code,
+                        meaning=e.meaning,
+                        text=f"waypoint {i} of {len(points)}: {text}; the robot's list was cleared",
+                    )
+                    return reply
+            got = await asyncio.wait_for(client.get_waypoints(), COMMAND_TIMEOUT_S)
+            expected = tuple(merged_route(points))
+            if got.points != expected:
+                with contextlib.suppress(CommandRefused):
+                    await asyncio.wait_for(client.clear_waypoints(), COMMAND_TIMEOUT_S)
+                reply["text"] = (
+                    f"read-back differs (robot holds {len(got.points)}, expected "
+                    f"{len(expected)}); the robot's list was cleared"
+                )
+                return reply
+            await self._refresh_route(client)
+        except CommandRefused as e:
+            reply.update(code=e.code, meaning=e.meaning, text=explain_refusal(name, e.code, None))
+            return reply
+        except ConnectionLost as e:
+            reply["text"] = f"link lost before the robot answered: {e}"
+            return reply
+        except TimeoutError:
+            reply["text"] = f"the robot did not answer within {COMMAND_TIMEOUT_S:g} s"
+            return reply
+        reply.update(ok=True, text=f"accepted: {len(expected)} waypoints on the robot")
         return reply
 
 

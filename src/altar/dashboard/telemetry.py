@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +49,9 @@ class TelemetryParams:
     xte_step_s: float = 0.1
     #: The aim point is shown only while it keeps arriving (the robot sends it only in auto).
     aim_timeout_s: float = 0.5
+    #: Standstill for "route complete": measured speeds below these.
+    standstill_mps: float = 0.02
+    standstill_radps: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("trail_step_m", "xte_window_s", "xte_step_s", "aim_timeout_s"):
@@ -108,6 +111,10 @@ class Telemetry:
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.params.trail_max_points)
         self.xte: deque[tuple[float, float | None]] = deque()
         self._next_xte_t = -math.inf
+        #: The route was seen active in auto since it was last set: its end is "complete".
+        self._route_was_active = False
+        #: Called with (x, y, segment or None while not driving a route in auto) per pose.
+        self.on_pose: Callable[[float, float, int | None], None] | None = None
 
     # ---------------------------------------------------------------- input
     def ensure_frame(self, lat_deg: float, lon_deg: float) -> bool:
@@ -125,6 +132,7 @@ class Telemetry:
             self.ensure_frame(*route[0])
         if route == self.route:
             return False
+        self._route_was_active = False
         self.route = route
         self.route_version += 1
         self.version += 1
@@ -136,8 +144,14 @@ class Telemetry:
             self.ensure_frame(status.lat_deg, status.lon_deg)
             self.pose, self.pose_t = status, t_unix_s
             self._extend_trail(status)
+            if self.on_pose is not None:
+                xy = self.local(status.lat_deg, status.lon_deg)
+                if xy is not None:
+                    self.on_pose(xy[0], xy[1], self.driving_segment())
         elif isinstance(status, GuidanceStatus):
             self.guidance = status
+            if status.mode == Mode.AUTO and status.flags & GuidanceFlag.ROUTE_ACTIVE:
+                self._route_was_active = True
             self._sample_xte(status, t_unix_s)
         elif isinstance(status, BatteryStatus):
             self.battery = status
@@ -174,6 +188,29 @@ class Telemetry:
         self.xte.append((round(t, 3), _r(g.cross_track_m) if active else None))
         while self.xte and self.xte[0][0] < t - self.params.xte_window_s:
             self.xte.popleft()
+
+    def driving_segment(self) -> int | None:
+        """The segment the robot drives in auto, or None (not in auto, no route active)."""
+        g = self.guidance
+        if g is None or g.mode != Mode.AUTO or not g.flags & GuidanceFlag.ROUTE_ACTIVE:
+            return None
+        return None if g.segment_index == NO_SEGMENT else g.segment_index
+
+    @property
+    def route_complete(self) -> bool:
+        """The contract's end of a route: bit2 cleared in mode 1 (after it was set for this
+        route), no safety stop, and the vehicle standing."""
+        g = self.guidance
+        if g is None or g.mode != Mode.AUTO or len(self.route) < 2:
+            return False
+        if g.flags & (GuidanceFlag.ROUTE_ACTIVE | GuidanceFlag.SAFETY_STOP):
+            return False
+        d = self.differential
+        standing = d is None or (
+            abs(d.linear_mps) < self.params.standstill_mps
+            and abs(d.angular_radps) < self.params.standstill_radps
+        )
+        return self._route_was_active and standing
 
     # ---------------------------------------------------------------- geometry
     def local(self, lat_deg: float, lon_deg: float) -> tuple[float, float] | None:
@@ -251,6 +288,7 @@ class Telemetry:
                 "segment": g.segment_index if active else None,
                 "xte_m": _r(g.cross_track_m) if active else None,
                 "distance_m": _r(g.distance_to_target_m, 2) if active else None,
+                "route_complete": self.route_complete,
             }
         if self.battery is not None:
             b = self.battery

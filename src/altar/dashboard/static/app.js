@@ -13,6 +13,7 @@
     origin: null, vehicleSize: { length_m: 1.38, width_m: 0.812 },
     route: [], link: null, tel: null, trail: [], xteT: [], xteV: [],
     viewSet: false, ws: null, wsDelay: 250, nextId: 1, pending: new Map(),
+    field: null, coverage: null,
   };
 
   // ------------------------------------------------------------------ map
@@ -69,6 +70,17 @@
     }
     $("readout").textContent = text;
   });
+
+  // Field work, under the route: coverage, field boundary and holes, headlands, rows, the draft
+  // route (planned or loaded, not sent yet) and the robot's geofence.
+  map.createPane("coverage").style.zIndex = 300;
+  const coverLayer = L.layerGroup().addTo(map);
+  const fieldLayer = L.layerGroup().addTo(map);
+  const rowLayer = L.layerGroup().addTo(map);
+  const fenceLayer = L.layerGroup().addTo(map);
+  const draftLine = L.polyline([], { color: "#0ea5e9", weight: 2, dashArray: "6 5", interactive: false }).addTo(map);
+  const ring = (pts) => pts.map(([x, y]) => POS_LL(x, y));
+  const rings = (poly) => [ring(poly.exterior), ...poly.holes.map(ring)];
 
   const routeLine = L.polyline([], { color: "#2563eb", weight: 3, interactive: false }).addTo(map);
   const activeLine = L.polyline([], { color: "#f59e0b", weight: 7, opacity: 0.9, interactive: false }).addTo(map);
@@ -180,6 +192,8 @@
         trailLine.setLatLngs(st.trail.map(([x, y]) => POS_LL(x, y)));
         st.xteT = []; st.xteV = []; addXte(m.xte); break;
       case "telemetry": st.tel = m; renderTelemetry(); break;
+      case "field": st.field = m; renderField(); break;
+      case "coverage": renderCoverage(m); break;
       case "reply": onReply(m); break;
       case "notice": log(m.text, m.level === "error" ? "error" : "warn"); break;
       case "system_error": {
@@ -194,13 +208,15 @@
     st.pending.delete(m.id);
     const label = p ? p.label : m.cmd;
     if (m.ok) {
-      if (m.cmd !== "drive") log(`${label}: accepted`, "ok");
+      if (m.cmd !== "drive") log(`${label}: ${m.text || "accepted"}`, "ok");
+      if (m.cmd === "load_field" || m.cmd === "load_route") fitField();
       return;
     }
+    if (m.cmd === "move_waypoint" || m.cmd === "delete_waypoint") renderRoute();  // snap back
     // A code means the robot answered and refused; no code means it never got there.
     const text = m.code !== undefined
       ? `${label} REFUSED by the robot: ${m.text} (0x${m.code.toString(16).padStart(2, "0")} ${m.meaning})`
-      : `${label} FAILED: ${m.text}`;
+      : m.refused ? `${label} REFUSED: ${m.text}` : `${label} FAILED: ${m.text}`;
     log(text, "error"); toast(text);
   }
 
@@ -246,14 +262,84 @@
     const list = $("route-list");
     list.innerHTML = "";
     pts.forEach((p, i) => {
-      L.marker(POS_LL(p.x, p.y), { interactive: false, icon: L.divIcon({
-        className: "wp", html: `${i + 1}`, iconSize: [22, 22] }) }).addTo(wpLayer);
+      // Drag moves a waypoint, right-click deletes it: both clear and resend the whole route.
+      const mk = L.marker(POS_LL(p.x, p.y), { draggable: true, autoPan: true, icon: L.divIcon({
+        className: "wp draggable", html: `${i + 1}`, iconSize: [22, 22] }) }).addTo(wpLayer);
+      mk.on("dragend", () => {
+        const ll = mk.getLatLng(), x = +ll.lng.toFixed(3), y = +ll.lat.toFixed(3);
+        command("move_waypoint", { index: i, x, y }, `move waypoint ${i + 1} to (${x.toFixed(2)}, ${y.toFixed(2)}) m`);
+      });
+      mk.on("contextmenu", (ev) => {
+        L.DomEvent.stop(ev);
+        command("delete_waypoint", { index: i }, `delete waypoint ${i + 1}`);
+      });
       const li = document.createElement("li");
       li.textContent = `${p.x.toFixed(2)}, ${p.y.toFixed(2)} m  (${p.lat.toFixed(7)}, ${p.lon.toFixed(7)})`;
       list.appendChild(li);
     });
     $("route-count").textContent = `(${st.route.length})`;
     renderActive();
+  }
+
+  function renderField() {
+    const f = st.field;
+    fieldLayer.clearLayers(); rowLayer.clearLayers(); fenceLayer.clearLayers();
+    for (const poly of f.field || []) {
+      L.polygon(rings(poly), { color: "#111827", weight: 2, fillColor: "#fde68a", fillOpacity: 0.18,
+        interactive: false }).addTo(fieldLayer);
+    }
+    for (const h of f.headlands) {
+      L.polyline(ring(h), { color: "#a16207", weight: 1.5, dashArray: "3 3", interactive: false }).addTo(rowLayer);
+    }
+    for (const r of f.rows) {
+      L.polyline(ring(r), { color: "#15803d", weight: 1.5, opacity: 0.8, interactive: false }).addTo(rowLayer);
+    }
+    if (f.geofence) {
+      L.polygon([ring(f.geofence.exterior), ...f.geofence.holes.map(ring)], { color: "#dc2626", weight: 2,
+        dashArray: "8 4", fill: false, interactive: false }).addTo(fenceLayer);
+    }
+    draftLine.setLatLngs(ring(f.draft.points));
+    $("field-name").textContent = f.source ? `(${f.source}${f.field_m2 ? `, ${(f.field_m2 / 1e4).toFixed(2)} ha` : ""})` : "";
+    const s = f.summary;
+    $("plan-summary").textContent = s
+      ? `${s.rows} rows at ${s.angle_deg.toFixed(1)}° (${s.pattern}), ${s.headland_passes} headland passes, ` +
+        `${s.waypoints} waypoints, ${s.distance_m.toFixed(0)} m, work ${(s.work_time_s / 60).toFixed(1)} min + turns ${(s.turn_time_s / 60).toFixed(1)} min`
+      : f.draft.points.length ? `route ${f.draft.source}: ${f.draft.points.length} waypoints (not sent yet)` : "";
+  }
+
+  function renderCoverage(m) {
+    if (m.reset) coverLayer.clearLayers();
+    for (const poly of m.polygons) {
+      L.polygon(rings(poly), { pane: "coverage", stroke: false, fillColor: "#65a30d", fillOpacity: 0.45,
+        interactive: false }).addTo(coverLayer);
+    }
+    st.coverage = m;
+    $("f-coverage").textContent = m.width_m === null ? "– (plan and send a route)"
+      : `${m.ratio === null || m.ratio === undefined ? "–" : (100 * m.ratio).toFixed(2) + " %"} of the field, ` +
+        `${(m.covered_m2 || 0).toFixed(1)} m² at ${m.width_m} m`;
+  }
+
+  function fitField() {
+    const f = st.field, pts = [];
+    if (f) for (const poly of f.field || []) pts.push(...ring(poly.exterior));
+    if (f && !pts.length) pts.push(...ring(f.draft.points));
+    if (pts.length) { map.fitBounds(L.latLngBounds(pts).pad(0.1)); st.viewSet = true; $("follow").checked = false; }
+  }
+
+  function planForm() {
+    return { width: +$("plan-width").value, angle: $("plan-angle").value,
+      pattern: $("plan-pattern").value, headland_passes: $("plan-passes").value };
+  }
+
+  function loadFile(file) {
+    const reader = new FileReader();
+    reader.onload = () => {
+      const text = String(reader.result);
+      if (/\.(csv|toml)$/i.test(file.name)) command("load_route", { name: file.name, text }, `load route ${file.name}`);
+      else command("load_field", { name: file.name, text, plan: planForm() }, `load field ${file.name}`);
+    };
+    reader.onerror = () => { const t = `cannot read ${file.name}`; log(t, "error"); toast(t); };
+    reader.readAsText(file);
   }
 
   function renderActive() {
@@ -321,6 +407,10 @@
       set("g-stop", g.safety_stop ? "ACTIVE (set a mode to clear)" : "no");
       $("g-stop").className = g.safety_stop ? "bad" : "";
     }
+    if (g) {
+      $("route-pill").hidden = !g.route_complete;
+      document.body.dataset.route = g.route_complete ? "complete" : g.route_active ? "driving" : "idle";
+    }
     if (t.diagnostics) renderDiagnostics(t.diagnostics);
     if (t.xte_tail) addXte(t.xte_tail);
     renderActive();
@@ -354,6 +444,18 @@
     const pts = st.route.filter((p) => p.x !== null).map((p) => POS_LL(p.x, p.y));
     if (st.tel && st.tel.pose && st.tel.pose.x !== null) pts.push(POS_LL(st.tel.pose.x, st.tel.pose.y));
     if (pts.length) map.fitBounds(L.latLngBounds(pts).pad(0.2), { maxZoom: 5 });
+  });
+  $("field-file").addEventListener("change", (ev) => { const f = ev.target.files[0]; if (f) loadFile(f); ev.target.value = ""; });
+  $("route-file").addEventListener("change", (ev) => { const f = ev.target.files[0]; if (f) loadFile(f); ev.target.value = ""; });
+  $("plan").addEventListener("click", () => command("plan", planForm(), "plan the field"));
+  $("send-route").addEventListener("click", () => command("send_route", {}, "send route"));
+  const mapEl = $("map");
+  mapEl.addEventListener("dragover", (ev) => { ev.preventDefault(); mapEl.classList.add("dropping"); });
+  mapEl.addEventListener("dragleave", () => mapEl.classList.remove("dropping"));
+  mapEl.addEventListener("drop", (ev) => {
+    ev.preventDefault(); mapEl.classList.remove("dropping");
+    const f = ev.dataTransfer && ev.dataTransfer.files[0];
+    if (f) loadFile(f);
   });
   for (const [id, out] of [["speed", "speed-out"], ["turn", "turn-out"]]) {
     $(id).addEventListener("input", () => { $(out).textContent = (+$(id).value).toFixed(1); });
@@ -410,5 +512,11 @@
     vehicle: () => (map.hasLayer(vehicleDot) ? vehicleDot.getLatLng() : null),
     plotPoints: () => st.xteV.filter((v) => v !== null).length,
     toContainer: (x, y) => map.latLngToContainerPoint(POS_LL(x, y)),
+    fieldInfo: () => ({
+      boundary: fieldLayer.getLayers().length, lines: rowLayer.getLayers().length,
+      rows: st.field ? st.field.rows.length : 0, headlands: st.field ? st.field.headlands.length : 0,
+      fence: fenceLayer.getLayers().length, draft: st.field ? st.field.draft.points.length : 0,
+      coverage: coverLayer.getLayers().length, ratio: st.coverage ? st.coverage.ratio : null,
+    }),
   };
 })();
