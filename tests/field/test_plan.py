@@ -180,3 +180,49 @@ def test_rectangle_and_l_routes_have_only_drivable_corners() -> None:
             # than the corner planner drives) is left; rows, turns and transits all fit.
             assert el.kinds[i - 1] == el.kinds[i] == "headland"
             assert math.dist(w[i], reflex) < 1.0
+
+
+def _interior_deg(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
+    u = (a[0] - b[0], a[1] - b[1])
+    v = (c[0] - b[0], c[1] - b[1])
+    cos = (u[0] * v[0] + u[1] * v[1]) / (math.hypot(*u) * math.hypot(*v))
+    return math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+
+
+def test_rows_meet_oblique_headland_edges_square():
+    """A field whose ends slant 15° off the rows: the straight leg between two row ends would
+    meet one row at about 15°, a corner the vehicle cuts (the row's last metres go unworked);
+    the turn steps square to the rows there, so no row meets its turn sharper than 90°."""
+    from shapely import affinity
+
+    from altar.field.plan import stepped_turn
+
+    field = affinity.skew(box(0, 0, 60, 40), xs=-75.0)  # short sides 15° off the x axis
+    # Three passes: a headland deep enough for the step and the body beyond it.
+    req = PlanRequest(1.5, headland_passes=3, angle_deg=90.0, pattern="skip:2")
+    plan = plan_field(field, req, ROBUROC4)
+    w = plan.waypoints
+    junctions = [
+        _interior_deg(w[i], w[i + 1], w[i + 2])
+        for i in range(len(plan.kinds) - 1)
+        if plan.kinds[i] == ROW and plan.kinds[i + 1] == TURN
+    ]
+    assert junctions and min(junctions) >= 90.0 - 1e-6
+    # The rows are worked to their ends: by simulation.md's membership (the vehicle leaves a
+    # segment its change distance before the corner) no row loses more than a 90° corner's.
+    import numpy as np
+
+    from altar.field.coverage import plan_segments_per_point
+    from altar.planning.route import RouteParams
+
+    _, _, seg = plan_segments_per_point(w, 0.05)
+    x90 = RouteParams().turn_radius_m / math.tan(math.pi / 4)
+    for i, kind in enumerate(plan.kinds):
+        if kind == ROW and i + 1 < len(plan.kinds) and plan.kinds[i + 1] == TURN:
+            worked = float(np.sum(seg == i)) * 0.05
+            assert worked >= math.dist(w[i], w[i + 1]) - x90 - 0.1
+    # The step goes on the side whose row reaches further out, and keeps its legs ≥ the step.
+    assert stepped_turn((10.0, 4.0), 0.0, 3.0, True, 2.2) == [(10.0, 0.0), (10.0, 2.2), (4.0, 3.0)]
+    expected = [(4.0, 0.0), (10.0, 0.8), (10.0, 3.0)]
+    assert stepped_turn((4.0, 10.0), 0.0, 3.0, True, 2.2) == [pytest.approx(p) for p in expected]
+    assert stepped_turn((10.0, 9.5), 0.0, 3.0, True, 2.2) == [(10.0, 0.0), (9.5, 3.0)]

@@ -205,13 +205,23 @@ def _plan_with(
                     xe = min(prev.ex0, r.ex0) - e
                     direct = [world(prev.ex0 - e, prev.y), world(r.ex0 - e, r.y)]
                 square = [world(xe, prev.y), world(xe, r.y)]
-                legs = square if turn_inside(space, square) else direct
+                legs = square
+                if not turn_inside(space, square):
+                    # An oblique edge: the two row ends differ along the rows. The straight leg
+                    # between them meets one row at an acute angle, which the vehicle cuts, so
+                    # that row's end (or the next row's start) goes unworked; a step square to
+                    # the rows at that end keeps its corner at 90°.
+                    ends = (prev.ex1 + e, r.ex1 + e) if fwd else (prev.ex0 - e, r.ex0 - e)
+                    step = stepped_turn(ends, prev.y, r.y, fwd, needs.min_leg_m)
+                    stepped = [world(x, y) for x, y in step]
+                    legs = stepped if len(stepped) == 3 and turn_inside(space, stepped) else direct
                 if not turn_inside(space, legs):
                     problems.append("turn")
                 if abs(r.y - prev.y) < needs.min_leg_m - 1e-6:
                     tight += 1
                 b.to(legs[0], ROW)
-                b.to(legs[1], TURN)
+                for p in legs[1:]:
+                    b.to(p, TURN)
                 fwd = not fwd
             prev = r
         assert prev is not None
@@ -245,6 +255,31 @@ def _plan_with(
         tight_turns=tight,
     )
     return plan, ""
+
+
+def stepped_turn(
+    ends: tuple[float, float], y0: float, y1: float, fwd: bool, step_m: float
+) -> list[XY]:
+    """A headland turn between row ends (in the rows' frame: rows along x at y0 then y1; the
+    first row runs +x when `fwd`) whose corners are none sharper than 90°.
+
+    The straight leg from end to end makes an acute angle with the row that reaches further
+    out; a step of `step_m` square to the rows at that end turns it into a 90° corner, and the
+    corner between step and leg is obtuse while the step is no longer than the rows' spacing.
+    Both legs are at least `step_m` long (the corner planner's room), else the straight leg is
+    returned: ends that nearly line up make a corner near 90° anyway."""
+    x0, x1 = ends
+    direct = [(x0, y0), (x1, y1)]
+    if abs(y1 - y0) < step_m:
+        return direct
+    side = 1.0 if y1 > y0 else -1.0
+    beyond = (x0 - x1) if fwd else (x1 - x0)  # > 0: the first row reaches further out
+    rest = math.hypot(x1 - x0, abs(y1 - y0) - step_m)  # the leg after the step
+    if rest < step_m:
+        return direct
+    if beyond > 0.0:
+        return [(x0, y0), (x0, y0 + side * step_m), (x1, y1)]
+    return [(x0, y0), (x1, y1 - side * step_m), (x1, y1)]
 
 
 def min_headland_passes(req: PlanRequest, needs: TurnNeeds) -> int:
