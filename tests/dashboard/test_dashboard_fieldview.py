@@ -84,3 +84,14 @@ def test_editing_the_route_is_refused_while_the_robot_drives_it():
     assert not t.route_complete
     t.apply(GuidanceStatus(1, 0, 0xFFFF, 0.0, 0.0), 0.2)  # bit2 cleared in auto
     assert t.route_complete and link.driving_refusal() is None
+
+
+def test_dashboard_cli_names_bad_field_options(tmp_path, capsys):
+    from altar.cli import main
+
+    assert main(["dashboard", "--robot", "127.0.0.1:1", "--field", str(tmp_path / "no.kml")]) == 2
+    assert "--field" in capsys.readouterr().err
+    assert main(["dashboard", "--robot", "127.0.0.1:1", "--geofence-margin", "1"]) == 2
+    assert "needs --geofence FIELD" in capsys.readouterr().err
+    assert main(["dashboard", "--robot", "127.0.0.1:1", "--geofence", str(tmp_path / "x")]) == 2
+    assert "cannot read field file" in capsys.readouterr().err
