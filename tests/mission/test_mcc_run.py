@@ -180,3 +180,27 @@ def test_usage_errors_exit_2(tmp_path, monkeypatch, capsys, argv, message):
         raise SystemExit(rc)
     assert e.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_0x09_greeting_before_the_route_is_sent_is_not_this_runs(tmp_path, capsys):
+    """A restarted robot repeats 0x09 to a new connection until a commanding request is
+    accepted (protocol v1.1); those arrive before the route is sent and do not end the run."""
+    route = _route_csv(tmp_path / "r.csv", [(0.0, 0.0), (6.0, 0.0)])
+
+    greeted = []
+
+    async def greet(robot):
+        server = robot.runtime.server
+        for _ in range(1000):
+            if server.session.controller is not None:  # the CLI's Clear was accepted
+                return
+            server.broadcast_error(0x09)
+            if server.client_count:
+                greeted.append(1)
+            await asyncio.sleep(0.001)
+
+    rc = _run_against(greet, [str(route)], _scenario())
+    out, err = capsys.readouterr()
+    assert greeted, "no 0x09 reached the CLI's connection"
+    assert rc == 0, err
+    assert "finished: 1 segments, 6.0 m" in out
