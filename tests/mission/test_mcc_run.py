@@ -190,14 +190,20 @@ def test_a_0x09_greeting_before_the_route_is_sent_is_not_this_runs(tmp_path, cap
     greeted = []
 
     async def greet(robot):
+        # As a restarted robot does: 0x09 to each new connection, before anything else.
+        from altar.protocol import SystemErrorPacket, encode
+
         server = robot.runtime.server
-        for _ in range(1000):
-            if server.session.controller is not None:  # the CLI's Clear was accepted
-                return
-            server.broadcast_error(0x09)
-            if server.client_count:
+        admit = server._admit
+
+        def admit_and_greet(transport):
+            ok = admit(transport)
+            if ok:
+                transport.write(encode(SystemErrorPacket(0x09)))
                 greeted.append(1)
-            await asyncio.sleep(0.001)
+            return ok
+
+        server._admit = admit_and_greet
 
     rc = _run_against(greet, [str(route)], _scenario())
     out, err = capsys.readouterr()
