@@ -100,6 +100,12 @@ class UtmZone:
         if not (math.isfinite(easting_m) and math.isfinite(northing_m)):
             raise GeoError(f"UTM coordinates ({easting_m!r}, {northing_m!r}) are not finite")
         lon, lat = self._to_geo.transform(easting_m, northing_m)
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            # PROJ answers inf far outside the grid instead of raising.
+            raise GeoError(
+                f"UTM coordinates ({easting_m!r}, {northing_m!r}) are outside zone "
+                f"{self.zone}{self.hemisphere}'s grid"
+            )
         return float(lat), float(lon)
 
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+from typing import IO, Any, NoReturn
 
 # Each module defines `register(subparsers)`, which adds its subcommand(s) and sets `func`
 # (a callable taking the parsed namespace and returning the exit code).
@@ -32,8 +34,59 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """Usage errors as one line naming the bad value, plus where help is; exit 2.
+
+    argparse's own error() prints the whole usage first, a dozen lines for `altar robot`, which
+    buries the one line that matters. Subparsers inherit this class (add_subparsers's default).
+    """
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message}\n(`{self.prog} --help` lists the options)\n")
+
+
+class OutputClosed(Exception):
+    """Standard output went away (`altar … | head`). Not an OSError on purpose: the commands'
+    `except OSError` around their own files and sockets must not take it for one of theirs."""
+
+
+class _GuardedStdout:
+    """sys.stdout whose BrokenPipeError becomes OutputClosed (see there)."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise OutputClosed from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise OutputClosed from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _silence_stdout() -> None:
+    """The Python docs' SIGPIPE recipe: point fd 1 at /dev/null, so the interpreter's last
+    flush at exit does not raise BrokenPipeError again (SIGPIPE itself stays ignored: a socket
+    closed by its peer must not kill a robot)."""
+    try:
+        fd = sys.__stdout__.fileno() if sys.__stdout__ is not None else 1
+    except (OSError, ValueError):
+        return  # no real stdout (captured in tests): nothing will flush to a pipe
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="altar",
         description="ALTAR: drive a skid-steering field robot along RTK-GPS waypoint lines.",
     )
@@ -50,12 +103,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if func is None:
         parser.print_help()
         return 2
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)  # type: ignore[assignment]
     try:
-        return int(func(args))
+        code = int(func(args))
+        sys.stdout.flush()  # inside the try: a closed pipe shows here, not at exit
+        return code
     except KeyboardInterrupt:
         return 130
-    except BrokenPipeError:
-        return 0
+    except (OutputClosed, BrokenPipeError):
+        # The reader of our output is gone (`| head`): not an error to report, but the output
+        # is cut short, so not success either (1, as Python's own EPIPE exit).
+        _silence_stdout()
+        return 1
+    finally:
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import signal
 import sys
 from typing import Any
 
+from altar.cli.argtypes import positive_float
 from altar.cli.dashboard_cmd import DEFAULT_LISTEN
 
 _PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
@@ -30,8 +31,8 @@ def register(sub: Any) -> None:
             "Starts `altar robot --calibrated` (the onboard runtime on a simulated world, on a "
             "free local port) and `altar dashboard` connected to it, then prints the URL to open. "
             "Click the map to add waypoints, press Auto, or hold the arrow keys to drive. "
-            "With --fake, or when the simulated robot cannot start, the in-memory robot of "
-            "`altar serve-fake` stands in. Ctrl-C stops both."
+            "With --fake, or when the simulated robot cannot start (and no --scenario was asked "
+            "for), the in-memory robot of `altar serve-fake` stands in. Ctrl-C stops both."
         ),
     )
     p.add_argument(
@@ -41,10 +42,14 @@ def register(sub: Any) -> None:
         help=f"where the page is served (default {DEFAULT_LISTEN}; port 0 = any free)",
     )
     p.add_argument("--fake", action="store_true", help="use the in-memory robot (serve-fake)")
-    p.add_argument("--scenario", metavar="FILE", help="scenario file for the simulated robot")
+    p.add_argument(
+        "--scenario",
+        metavar="FILE",
+        help="scenario file for the simulated robot (checked first; never replaced by --fake's)",
+    )
     p.add_argument(
         "--time-scale",
-        type=float,
+        type=positive_float,
         default=1.0,
         metavar="N",
         help="run the robot's clock N× faster than the wall (default 1)",
@@ -60,9 +65,19 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"altar demo-web: {e}", file=sys.stderr)
         return 2
-    if not args.time_scale > 0:
-        print(f"altar demo-web: --time-scale {args.time_scale!r} must be > 0", file=sys.stderr)
-        return 2
+    if args.scenario:
+        if args.fake:
+            print(
+                "altar demo-web: --scenario needs the simulated robot, not --fake", file=sys.stderr
+            )
+            return 2
+        from altar.sim.scenario import ScenarioError, load_scenario
+
+        try:
+            load_scenario(args.scenario)  # a bad file is named here, before anything starts
+        except ScenarioError as e:
+            print(f"altar demo-web: {e}", file=sys.stderr)
+            return 2
     return asyncio.run(_demo(args, listen))
 
 
@@ -117,7 +132,9 @@ async def _demo(args: argparse.Namespace, listen: tuple[str, int]) -> int:
     from altar.dashboard.app import Dashboard
     from altar.dashboard.serve import serve
 
-    kinds = ["serve-fake"] if args.fake else ["robot", "serve-fake"]
+    # The in-memory robot stands in for a simulated robot that cannot start, but not for a
+    # scenario the user asked for: that would silently show another world.
+    kinds = ["serve-fake"] if args.fake else ["robot"] if args.scenario else ["robot", "serve-fake"]
     started = None
     for kind in kinds:
         print(f"altar demo-web: starting `altar {kind}`…", flush=True)

@@ -18,6 +18,7 @@ from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import any_float, int_in, port, seconds
 from altar.client import CommandRefused, ConnectionLost, MccClient
 from altar.protocol import (
     MODE_NAMES,
@@ -83,6 +84,10 @@ def _rate_hz(text: str) -> float:
     return value
 
 
+# Get waypoints' from and to are one byte each on the wire.
+_INDEX = int_in(0, 255, "waypoint index")
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "mcc",
@@ -92,8 +97,10 @@ def register(sub: Any) -> None:
         "file or connection errors.",
     )
     p.add_argument("--host", default=DEFAULT_HOST, help=f"robot address (default {DEFAULT_HOST})")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
-    p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the robot")
+    p.add_argument("--port", type=port, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
+    p.add_argument(
+        "--timeout", type=seconds, default=5.0, help="seconds to wait for the robot (> 0)"
+    )
     p.add_argument(
         "--tls",
         type=Path,
@@ -112,14 +119,18 @@ def register(sub: Any) -> None:
     wp = msub.add_parser("waypoint", help="add, clear or list waypoints")
     wsub = wp.add_subparsers(dest="waypoint_command", metavar="ACTION", required=True)
     add = wsub.add_parser("add", help="append one waypoint")
-    add.add_argument("lat", type=float, help="latitude, decimal degrees, north positive")
-    add.add_argument("lon", type=float, help="longitude, decimal degrees, east positive")
+    add.add_argument("lat", type=any_float, help="latitude, decimal degrees, north positive")
+    add.add_argument("lon", type=any_float, help="longitude, decimal degrees, east positive")
     add.set_defaults(func=_runner(_waypoint_add))
     clr = wsub.add_parser("clear", help="empty the robot's waypoint list")
     clr.set_defaults(func=_runner(_waypoint_clear))
     lst = wsub.add_parser("list", help="print waypoints as CSV (n,lat,lon; n is 1-based)")
-    lst.add_argument("--from", dest="from_index", type=int, default=0, help="first, 1-based")
-    lst.add_argument("--to", dest="to_index", type=int, default=0, help="last (0 = to the end)")
+    lst.add_argument(
+        "--from", dest="from_index", type=_INDEX, default=0, help="first, 1-based (0..255)"
+    )
+    lst.add_argument(
+        "--to", dest="to_index", type=_INDEX, default=0, help="last (0 = to the end; 0..255)"
+    )
     lst.set_defaults(func=_runner(_waypoint_list))
 
     route = msub.add_parser(
@@ -157,8 +168,8 @@ def register(sub: Any) -> None:
         description="Sends Set differential; with --for, repeats it at 10 Hz so the dead-man "
         "(0.5 s) stays fed, then sends 0 0.",
     )
-    dr.add_argument("v", type=float, help="linear speed, m/s (|V| <= 2.59)")
-    dr.add_argument("w", type=float, help="angular speed, rad/s (|W| <= 3.51)")
+    dr.add_argument("v", type=any_float, help="linear speed, m/s (|V| <= 2.59)")
+    dr.add_argument("w", type=any_float, help="angular speed, rad/s (|W| <= 3.51)")
     dr.add_argument(
         "--for", dest="duration", type=_non_negative, default=0.0, help="seconds (default: once)"
     )
@@ -213,6 +224,8 @@ async def _session(
     try:
         if args.mcc_command == "route":
             args.points = read_route(args.file)  # before connecting: a bad file costs nothing
+        if args.mcc_command == "log-position" and args.file.is_dir():
+            raise UsageError(f"{args.file} is a directory, not a route file to append to")
         tls: dict[str, Any] = {}
         if args.tls is not None:
             from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
@@ -228,7 +241,14 @@ async def _session(
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    except (OSError, TimeoutError) as e:
+    except TimeoutError:  # its str() is empty: say what timed out
+        print(
+            f"{PROG}: cannot connect to {args.host}:{args.port}: no connection within "
+            f"--timeout {args.timeout:g} s",
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as e:
         print(f"{PROG}: cannot connect to {args.host}:{args.port}: {e}", file=sys.stderr)
         return 2
     try:
@@ -239,7 +259,10 @@ async def _session(
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    except (ConnectionLost, OSError, TimeoutError) as e:
+    except TimeoutError:
+        print(f"{PROG}: {args.host}:{args.port} did not answer in time", file=sys.stderr)
+        return 2
+    except (ConnectionLost, OSError) as e:
         print(f"{PROG}: connection to {args.host}:{args.port} lost: {e}", file=sys.stderr)
         return 2
     finally:
@@ -365,9 +388,6 @@ async def _waypoint_clear(c: MccClient, args: argparse.Namespace) -> int:
 
 
 async def _waypoint_list(c: MccClient, args: argparse.Namespace) -> int:
-    for name in ("from_index", "to_index"):
-        if not 0 <= getattr(args, name) <= 255:
-            raise UsageError(f"--{name[:-6]} {getattr(args, name)} is not in 0..255")
     got = await c.get_waypoints(args.from_index, args.to_index)
     print("n,lat,lon")
     for n, (lat, lon) in enumerate(got.points, max(got.from_index, 1)):

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import float_in
 from altar.client import MccClient
 from altar.fake_robot import FakeRobot
 from altar.protocol import CommandType
@@ -55,7 +56,12 @@ def register(sub: Any) -> None:
         "with mutual TLS (throw-away keys), counting the bytes actually sent on the wire "
         "(records included) through a counting relay.",
     )
-    p.add_argument("--seconds", type=float, default=4.0, help="measurement window (default 4)")
+    p.add_argument(
+        "--seconds",
+        type=float_in(0.5, 10.0, "seconds"),
+        default=4.0,
+        help="measurement window, 0.5 to 10 s (default 4)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -88,9 +94,6 @@ def _time_text(seconds: float) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if not 0.5 <= args.seconds <= 10.0:
-        print("altar netcalc: --seconds must be within 0.5..10", flush=True)
-        return 2
     measured, tls = asyncio.run(_measure_both(args.seconds))
     hdr = TCP_IPV6_HEADER_BYTES
 

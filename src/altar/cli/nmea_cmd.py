@@ -17,7 +17,7 @@ utc (HH:MM:SS.sss), satellites, mode (the sentence's own code: integer for POS a
 letter for RMC/VTG) and fix (none|autonomous|differential|rtk_float|rtk_fixed|estimated).
 A bad line gives {{"error": "<reason>", "line": "<the line>"}} and decoding goes on.
 OHPR field names: {",".join(FIELD_NAMES)}.
-Exit status: 0, or 1 if the file cannot be read."""
+Exit status: 0; 1 if the file cannot be read, or if the output closed early (`| head`)."""
 
 
 def register(sub: Any) -> None:
@@ -49,12 +49,22 @@ def _decode(args: argparse.Namespace) -> int:
         if args.file == "-":
             _run(sys.stdin.buffer, layout)
         else:
-            with open(args.file, "rb") as f:
+            try:
+                f = open(args.file, "rb")  # noqa: SIM115 (closed below; open errors are reads)
+            except OSError as e:
+                raise _ReadError(e) from None
+            with f:
                 _run(f, layout)
-    except OSError as e:
-        print(f"altar nmea decode: cannot read {args.file}: {e.strerror or e}", file=sys.stderr)
+    except _ReadError as e:
+        err = e.args[0]
+        print(f"altar nmea decode: cannot read {args.file}: {err.strerror or err}", file=sys.stderr)
         return 1
     return 0
+
+
+class _ReadError(Exception):
+    """An OSError while reading the input; one while writing the output is not one (a closed
+    pipe on stdout is `altar`'s to handle, and is no fault of the input file)."""
 
 
 def _run(stream: IO[bytes], layout: OhprLayout) -> None:
@@ -62,7 +72,10 @@ def _run(stream: IO[bytes], layout: OhprLayout) -> None:
     out = sys.stdout
     read = getattr(stream, "read1", stream.read)
     while True:
-        chunk = read(65536)
+        try:
+            chunk = read(65536)
+        except OSError as e:
+            raise _ReadError(e) from None
         events = decoder.feed(chunk) if chunk else decoder.flush()
         for ev in events:
             out.write(json.dumps(_record(ev, layout)) + "\n")

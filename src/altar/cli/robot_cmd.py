@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import directory, existing_file, non_negative_float
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
 
@@ -89,6 +90,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--tls",
+        type=directory,
         metavar="DIR",
         help="serve the MCC over mutual TLS with the keys of `altar keys init DIR`",
     )
@@ -106,7 +108,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--max-xte-abort",
-        type=float,
+        type=non_negative_float,
         default=1.0,
         metavar="M",
         help="stop in auto when the cross-track error exceeds M metres after acquisition "
@@ -146,6 +148,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--mavlink-key",
+        type=existing_file,
         metavar="FILE",
         help="sign MAVLink with the key of `altar keys mavlink FILE` (required off loopback "
         "unless --insecure)",
@@ -155,6 +158,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--state-dir",
+        type=directory,
         metavar="DIR",
         help="where the robot keeps state across restarts (the MAVLink signing timestamp)",
     )
@@ -335,6 +339,14 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
+    if args.tls:
+        from altar.tls import server_context
+
+        try:
+            server_context(Path(args.tls))  # a bad key folder is named before anything starts
+        except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+            print(f"altar robot: --tls {args.tls}: {e}", file=sys.stderr)
+            return 2
     if args.config:
         from altar.runtime.hardware import run_hardware
 
@@ -342,10 +354,19 @@ def run(args: argparse.Namespace) -> int:
     if args.allow_client and not args.tls:
         print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
         return 2
-    if not args.time_scale > 0:
-        print(f"altar robot: --time-scale {args.time_scale} must be > 0", file=sys.stderr)
+    from altar.runtime.simulated import (
+        MAX_TIME_SCALE,
+        SimulatedRobot,
+        SimulatedRobotOptions,
+        default_scenario,
+    )
+
+    if not 0 < args.time_scale <= MAX_TIME_SCALE:
+        print(
+            f"altar robot: --time-scale {args.time_scale} is not in (0, {MAX_TIME_SCALE:g}]",
+            file=sys.stderr,
+        )
         return 2
-    from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
 
     try:
         mavlink = mavlink_options(args)

@@ -10,6 +10,7 @@ import signal
 import sys
 from typing import Any
 
+from altar.cli.argtypes import listen_port, non_negative_float, positive_float, positive_int
 from altar.sim.robubox_base import BaseConfig, StandaloneVehicle, VehicleModel
 from altar.sim.robubox_emulator import DEFAULT_HOST, DEFAULT_PORT, EmulatorConfig, RobuboxEmulator
 from altar.vehicle import ROBUROC4
@@ -33,18 +34,21 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--host", default=DEFAULT_HOST, help="address to bind (default %(default)s)")
     p.add_argument(
-        "--port", type=int, default=DEFAULT_PORT, help="UDP port (default %(default)s; 0 = any)"
+        "--port",
+        type=listen_port,
+        default=DEFAULT_PORT,
+        help="UDP port (default %(default)s; 0 = any)",
     )
     p.add_argument(
         "--watchdog-ms",
-        type=int,
+        type=positive_int,
         default=1000,
         help="stop the wheels after this many ms without a command, a multiple of 10 "
         "(udpserver.cfg's Watchdog x 10; default %(default)s)",
     )
     p.add_argument(
         "--wheel-factor",
-        type=float,
+        type=positive_float,
         default=None,
         help="true speed = base speed x this (default: the scenario's, else "
         f"{ROBUROC4.wheel_factor})",
@@ -62,7 +66,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--duration",
-        type=float,
+        type=non_negative_float,
         default=0.0,
         help="exit after this many seconds (0 = run until Ctrl-C)",
     )

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import lat_lon, listen_address, positive_float, positive_int
 from altar.fake_robot import FakeRobot, FakeRobotParams
 from altar.server import DEFAULT_HOST, DEFAULT_PORT, MccServer
 
@@ -25,23 +26,32 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--listen",
-        default=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
+        type=listen_address,
+        default=(DEFAULT_HOST, DEFAULT_PORT),
         metavar="HOST:PORT",
         help=f"address to listen on (default {DEFAULT_HOST}:{DEFAULT_PORT}; port 0 = any free)",
     )
-    p.add_argument("--start", metavar="LAT,LON", help="where the vehicle stands (default Aalborg)")
+    p.add_argument(
+        "--start",
+        type=lat_lon,
+        metavar="LAT,LON",
+        help="where the vehicle stands (default Aalborg)",
+    )
     p.add_argument(
         "--origin",
+        type=lat_lon,
         metavar="LAT,LON",
         help="configured mission origin (default: the first waypoint added)",
     )
     p.add_argument(
         "--max-distance",
-        type=float,
+        type=positive_float,
         default=2000.0,
         help="largest waypoint distance from the mission origin, m (default 2000)",
     )
-    p.add_argument("--capacity", type=int, default=65_535, help="waypoint list capacity")
+    p.add_argument(
+        "--capacity", type=positive_int, default=65_535, help="waypoint list capacity (≥ 1)"
+    )
     p.add_argument(
         "--uncalibrated",
         action="store_true",
@@ -49,7 +59,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--time-scale",
-        type=float,
+        type=positive_float,
         default=1.0,
         help="robot seconds per wall second (statuses come this much faster)",
     )
@@ -75,35 +85,18 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_run)
 
 
-def parse_hostport(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ValueError(f"--listen {text!r} is not HOST:PORT")
-    return host.strip("[]"), int(port)
-
-
-def _latlon(text: str, name: str) -> tuple[float, float]:
-    try:
-        lat, lon = (float(v) for v in text.split(","))
-    except ValueError:
-        raise ValueError(f"{name} {text!r} is not LAT,LON") from None
-    return lat, lon
-
-
 def _run(args: argparse.Namespace) -> int:
+    host, port = args.listen
     try:
-        host, port = parse_hostport(args.listen)
         params = FakeRobotParams(
-            origin=_latlon(args.origin, "--origin") if args.origin else None,
+            origin=args.origin,
             max_distance_m=args.max_distance,
             capacity=args.capacity,
             calibrated=not args.uncalibrated,
         )
         if args.start:
-            lat, lon = _latlon(args.start, "--start")
+            lat, lon = args.start
             params = dataclasses.replace(params, start_lat_deg=lat, start_lon_deg=lon)
-        if not args.time_scale > 0:
-            raise ValueError(f"--time-scale {args.time_scale!r} must be positive")
         context = _tls_context(args, host)
     except ValueError as e:
         print(f"altar serve-fake: {e}", file=sys.stderr)

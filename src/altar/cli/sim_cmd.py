@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import output_file
 from altar.guidance.registry import available_controllers, make_controller
 from altar.sim.metrics import score_scenario
 from altar.sim.scenario import Scenario, ScenarioError, builtin_scenario, load_scenario
@@ -49,9 +50,12 @@ def register(sub: Any) -> None:
         help="pose estimator, overriding the scenario's [robot] estimator (default: that, else "
         "the controller's own — helmsman: passthrough, the others: fusion)",
     )
-    p.add_argument("--log", metavar="FILE.csv", help="write the true trajectory as CSV")
+    p.add_argument(
+        "--log", type=output_file, metavar="FILE.csv", help="write the true trajectory as CSV"
+    )
     p.add_argument(
         "--record",
+        type=output_file,
         metavar="FILE.mcap",
         help="record the run (chain inputs and outputs, true pose) for `altar log` / `replay`",
     )

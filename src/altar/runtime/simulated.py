@@ -64,6 +64,10 @@ def default_scenario() -> Scenario:
     )
 
 
+#: The largest time scale a simulated robot accepts (robot seconds per wall second).
+MAX_TIME_SCALE = 1000.0
+
+
 @dataclass(frozen=True, slots=True)
 class SimulatedRobotOptions:
     scenario: Scenario
@@ -94,8 +98,8 @@ class SimulatedRobotOptions:
     record: RecordOptions | None = None
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.time_scale <= 1000.0:
-            raise ValueError(f"time scale {self.time_scale!r} is not in (0, 1000]")
+        if not 0.0 < self.time_scale <= MAX_TIME_SCALE:
+            raise ValueError(f"time scale {self.time_scale!r} is not in (0, {MAX_TIME_SCALE:g}]")
 
 
 class SimulatedRobot:
