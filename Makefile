@@ -41,6 +41,10 @@ SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/a
 
 SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
 
+# Bad input at the command line (README, "Command line"): the shared argparse types, `altar`'s entry point
+# and the TLS port's front door.
+SHELL_MODULES += src/altar/cli/argtypes.py src/altar/cli/__init__.py src/altar/server_tls.py
+
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
 	$(BIN)/mypy --strict --ignore-missing-imports $(SHELL_MODULES)

@@ -84,6 +84,14 @@ class WaypointList:
 
 _END = object()
 
+#: A TLS robot that closes a connection before sending a byte has refused the client after the
+#: handshake: its certificate passed the CA, so the allowlist is what is left (docs/security.md).
+_REFUSED_AFTER_HANDSHAKE = (
+    "the robot closed the connection right after the TLS handshake, before answering: it "
+    "most likely refused this MCC's certificate name (not on its --allow-client list; the "
+    "robot's log names the refusal)"
+)
+
 
 class MccClient:
     def __init__(
@@ -258,11 +266,20 @@ class MccClient:
     # ---------------------------------------------------------------- internals
     async def _read_loop(self) -> None:
         reason: BaseException = ConnectionLost("the robot closed the connection")
+        tls = self._writer.get_extra_info("ssl_object") is not None
         try:
             while True:
                 data = await self._reader.read(65536)
                 if not data:
+                    if tls and self.bytes_received == 0:
+                        reason = ConnectionLost(_REFUSED_AFTER_HANDSHAKE)
                     self._decoder.end_of_stream()
+                    break
+                if not tls and self.bytes_received == 0 and self._tls_answer(data):
+                    reason = ConnectionLost(
+                        "the robot answered with TLS: it serves mutual TLS only (connect "
+                        "with its key folder, e.g. altar mcc --tls DIR)"
+                    )
                     break
                 self.bytes_received += len(data)
                 self._decoder.feed(data)
@@ -271,10 +288,22 @@ class MccClient:
                     self._dispatch(packet, now)
         except ProtocolError as exc:
             reason = ConnectionLost(f"protocol error from the robot: {exc}")
+        except ConnectionResetError as exc:
+            refused = tls and self.bytes_received == 0
+            reason = ConnectionLost(
+                _REFUSED_AFTER_HANDSHAKE if refused else f"connection broke: {exc}"
+            )
         except (OSError, ConnectionError) as exc:
             reason = ConnectionLost(f"connection broke: {exc}")
         finally:
             self._fail(reason)
+
+    def _tls_answer(self, data: bytes) -> bool:
+        """The first bytes from a plain connection are a TLS record, not an answer."""
+        from altar.server_tls import looks_like_tls
+
+        first_header = self._pending[0][0].header if self._pending else None
+        return looks_like_tls(data) and data[0] != first_header
 
     def _dispatch(self, packet: object, now: float) -> None:
         if isinstance(packet, SystemErrorPacket):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
 import socket
 import ssl
@@ -73,6 +74,8 @@ from altar.protocol.codes import (
     NOT_IMPLEMENTED_SENSORS,
     TICK_S,
 )
+
+log = logging.getLogger("altar.server")
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 7310
@@ -339,6 +342,7 @@ class MccServer:
         #: Wall clock (monotonic s): link loss and slow clients count wall seconds.
         self.wall = wall
         self._server: asyncio.Server | None = None
+        self._gates: set[asyncio.Task[None]] = set()  # TLS connections not yet handed over
         self._ticker: asyncio.Task[None] | None = None
         self._t0 = 0.0
         self.closed_stats: list[ConnectionStats] = []
@@ -349,14 +353,23 @@ class MccServer:
     # -- lifecycle
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
-        self._server = await loop.create_server(
-            lambda: _Connection(self),
-            self.host,
-            self.port,
-            reuse_address=True,
-            ssl=self.ssl,
-            ssl_handshake_timeout=TLS_HANDSHAKE_TIMEOUT_S if self.ssl is not None else None,
-        )
+
+        def connection() -> asyncio.Protocol:
+            return _Connection(self)
+
+        factory = connection
+        if self.ssl is not None:
+            # Plain TCP first, TLS after a look at the first byte (altar.server_tls): a plain
+            # client is refused at once instead of after the handshake timeout.
+            from altar.server_tls import TlsGate
+
+            context = self.ssl
+
+            def gate() -> asyncio.Protocol:
+                return TlsGate(context, TLS_HANDSHAKE_TIMEOUT_S, connection, self._gates)
+
+            factory = gate
+        self._server = await loop.create_server(factory, self.host, self.port, reuse_address=True)
         sock = self._server.sockets[0]
         self.port = sock.getsockname()[1]
         self.robot.set_error_listener(self.broadcast_error)
@@ -369,6 +382,8 @@ class MccServer:
             self._ticker.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await self._ticker
+        for gate in list(self._gates):
+            gate.cancel()
         for conn in list(self._connections):
             conn.close()
         if self._server is not None:
@@ -400,9 +415,19 @@ class MccServer:
             return True
         from altar.tls import check_allowed  # only TLS servers pay for importing cryptography
 
-        if check_allowed(transport.get_extra_info("ssl_object"), self.allowed_clients):
+        ssl_object = transport.get_extra_info("ssl_object")
+        if check_allowed(ssl_object, self.allowed_clients):
             return True
         self.refused_clients += 1
+        from altar.server_tls import peer_text
+        from altar.tls import peer_subject
+
+        log.warning(
+            "refused TLS client %s from %s: its certificate name is not on the allowlist (%s)",
+            peer_subject(ssl_object),
+            peer_text(transport),
+            ", ".join(sorted(self.allowed_clients)),
+        )
         return False
 
     def _forget(self, conn: _Connection) -> None:

@@ -199,6 +199,17 @@ def peer_name(ssl_object: Any) -> str | None:
     return None
 
 
+def peer_subject(ssl_object: Any) -> str:
+    """The verified peer certificate's subject as `CN=…, O=…` (for logs), "?" if none."""
+    cert = ssl_object.getpeercert() if ssl_object is not None else None
+    if not cert:
+        return "?"
+    short = {"commonName": "CN", "organizationName": "O", "organizationalUnitName": "OU"}
+    return ", ".join(
+        f"{short.get(key, key)}={value}" for rdn in cert.get("subject", ()) for key, value in rdn
+    )
+
+
 def check_allowed(ssl_object: Any, allowed: frozenset[str] | None) -> bool:
     """True if the verified client of `ssl_object` may talk to the robot.
 

@@ -257,6 +257,65 @@ def test_allowlist_refuses_other_clients_of_the_ca(keys: Keys) -> None:
     run_tls(keys, test, allowed=frozenset({"mcc"}))
 
 
+def test_allowlist_refusal_is_logged_and_explained(
+    keys: Keys, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The robot logs whom it refused (the certificate subject); the client says why."""
+
+    async def test(server: MccServer, robot: FakeRobot) -> None:
+        laptop = await MccClient.connect(
+            "127.0.0.1", server.port, ssl=tls.client_context(keys.good, "laptop"), keepalive_s=None
+        )
+        with pytest.raises(ConnectionLost, match="allow-client"):
+            await asyncio.wait_for(laptop.get_mode(), 10.0)
+        await laptop.close()
+
+    with caplog.at_level("WARNING", logger="altar.server"):
+        run_tls(keys, test, allowed=frozenset({"mcc"}))
+    refusals = [r.getMessage() for r in caplog.records if "allowlist" in r.getMessage()]
+    assert len(refusals) == 1
+    assert "CN=laptop, O=ALTAR" in refusals[0] and "127.0.0.1:" in refusals[0]
+
+
+def test_plain_client_of_a_tls_robot_is_told_at_once(
+    keys: Keys, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A plain MCC's first request (2 bytes, shorter than a TLS record header) used to wait for
+    the handshake timeout. With that timeout made an hour, the answer must still come: the
+    server looks at the first byte, logs the refusal and answers a TLS alert, which the client
+    names."""
+    import altar.server
+
+    monkeypatch.setattr(altar.server, "TLS_HANDSHAKE_TIMEOUT_S", 3600.0)
+
+    async def test(server: MccServer, robot: FakeRobot) -> None:
+        before = _snapshot(robot)
+        plain = await MccClient.connect("127.0.0.1", server.port, keepalive_s=None)
+        with pytest.raises(ConnectionLost, match="serves mutual TLS"):
+            await asyncio.wait_for(plain.get_mode(), 15.0)
+        await plain.close()
+        assert _snapshot(robot) == before and robot.last_heard_wall == float("-inf")
+        # and the gate lets TLS through as before
+        async with await MccClient.connect(
+            "127.0.0.1", server.port, ssl=tls.client_context(keys.good), keepalive_s=None
+        ) as mcc:
+            assert await mcc.get_mode() == Mode.MANUAL
+
+    with caplog.at_level("WARNING", logger="altar.server"):
+        run_tls(keys, test)
+    assert any("plain TCP client" in r.getMessage() for r in caplog.records)
+
+
+def test_failed_handshake_is_logged(keys: Keys, caplog: pytest.LogCaptureFixture) -> None:
+    async def test(server: MccServer, robot: FakeRobot) -> None:
+        got, _ = await _attack(server.port, _attacker_context(keys.other, verify=None))
+        assert got == b""
+
+    with caplog.at_level("WARNING", logger="altar.server"):
+        run_tls(keys, test)
+    assert any("TLS handshake with 127.0.0.1:" in r.getMessage() for r in caplog.records)
+
+
 def test_allowlist_given_to_the_server(keys: Keys) -> None:
     async def main_() -> None:
         robot = FakeRobot()
@@ -431,9 +490,8 @@ def test_mcc_cli_over_tls(
     assert capsys.readouterr().out.splitlines()[-1] == "manual"
     assert len(tls_srv.robot.waypoints()) == 1
     # Without --tls, with another CA's keys or an unknown client name: exit 2, nothing applied.
-    # (a plain request long enough to be no TLS record is refused at once; a 2-byte one waits
-    # for the server's handshake timeout)
     assert main([*base, "waypoint", "add", "57.0148", "9.986"]) == 2
+    assert "serves mutual TLS" in capsys.readouterr().err
     assert main([*base, "--tls", str(keys.other), "waypoint", "clear"]) == 2
     assert main([*base, "--tls", str(keys.good), "--tls-name", "nobody", "waypoint", "clear"]) == 2
     assert "nobody.crt" in capsys.readouterr().err

@@ -72,14 +72,14 @@ class _GuardedStdout:
         return getattr(self._stream, name)
 
 
-def _silence_stdout() -> None:
-    """The Python docs' SIGPIPE recipe: point fd 1 at /dev/null, so the interpreter's last
-    flush at exit does not raise BrokenPipeError again (SIGPIPE itself stays ignored: a socket
-    closed by its peer must not kill a robot)."""
+def _silence(stream: IO[str]) -> None:
+    """The Python docs' SIGPIPE recipe: point the stream's descriptor at /dev/null, so the
+    interpreter's last flush at exit does not raise BrokenPipeError again (SIGPIPE itself stays
+    ignored: a socket closed by its peer must not kill a robot)."""
     try:
-        fd = sys.__stdout__.fileno() if sys.__stdout__ is not None else 1
-    except (OSError, ValueError):
-        return  # no real stdout (captured in tests): nothing will flush to a pipe
+        fd = stream.fileno()
+    except (OSError, ValueError, AttributeError):
+        return  # no descriptor (a captured stream): nothing will flush to a pipe at exit
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, fd)
     os.close(devnull)
@@ -104,17 +104,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     stdout = sys.stdout
-    sys.stdout = _GuardedStdout(stdout)  # type: ignore[assignment]
+    sys.stdout = _GuardedStdout(stdout)
     try:
         code = int(func(args))
         sys.stdout.flush()  # inside the try: a closed pipe shows here, not at exit
         return code
     except KeyboardInterrupt:
         return 130
-    except (OutputClosed, BrokenPipeError):
+    except OutputClosed:
         # The reader of our output is gone (`| head`): not an error to report, but the output
         # is cut short, so not success either (1, as Python's own EPIPE exit).
-        _silence_stdout()
+        _silence(stdout)
+        return 1
+    except BrokenPipeError as e:  # a pipe or socket of the command's own, not stdout
+        print(f"altar: {e.strerror or e}", file=sys.stderr)
         return 1
     finally:
         sys.stdout = stdout

@@ -29,6 +29,13 @@ def _integer(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
 
 
+def _integer_or_none(text: str) -> int | None:
+    try:
+        return int(text)
+    except ValueError:
+        return None
+
+
 def _shown(value: float) -> str:
     """A bound as people write it: 1000000, not 1e+06."""
     value = float(value)
@@ -105,8 +112,8 @@ def int_in(lo: int, hi: int, what: str = "") -> Callable[[str], int]:
 
 def port(text: str) -> int:
     """A port to connect to: 1..65535."""
-    value = _integer(text)
-    if not 1 <= value <= MAX_PORT:
+    value = _integer_or_none(text)
+    if value is None or not 1 <= value <= MAX_PORT:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port number (1..{MAX_PORT})")
     return value
 
@@ -116,8 +123,8 @@ port.bounds = (1, MAX_PORT)  # type: ignore[attr-defined]
 
 def listen_port(text: str) -> int:
     """A port to listen on: 0 (any free port) .. 65535."""
-    value = _integer(text)
-    if not 0 <= value <= MAX_PORT:
+    value = _integer_or_none(text)
+    if value is None or not 0 <= value <= MAX_PORT:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a port number (0..{MAX_PORT}; 0 = any free port)"
         )
@@ -133,7 +140,6 @@ def seconds(text: str) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds > 0")
     return value
-
 
 
 def _host_and_port(text: str, lo: int, what: str) -> tuple[str, int]:

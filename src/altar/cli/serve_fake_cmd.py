@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import dataclasses
+import logging
 import ssl
 import sys
 import time
@@ -86,6 +87,10 @@ def register(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    # The server's warnings (refused TLS clients) on stderr, as `altar robot` shows them.
+    logging.basicConfig(
+        level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
     host, port = args.listen
     try:
         params = FakeRobotParams(
