@@ -9,6 +9,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import output_file, positive_float
 from altar.estimation.calibration import (
     CalibrationError,
     CompassCalibration,
@@ -36,6 +37,7 @@ def register(sub: Any) -> None:
     iron.add_argument("capture", help="file with the compass's raw output during the turn")
     iron.add_argument(
         "--calibration",
+        type=output_file,
         default="calibration.toml",
         metavar="FILE",
         help="calibration file to update (default calibration.toml)",
@@ -47,7 +49,7 @@ def register(sub: Any) -> None:
     )
     iron.add_argument(
         "--radius",
-        type=float,
+        type=positive_float,
         default=100.0,
         help="radius of the calibrated circle, sensor units (6.3.1 uses 100)",
     )

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from altar.cli.argtypes import directory, existing_file, non_negative_float
+from altar.cli.argtypes import directory, existing_file, non_negative_float, output_file
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
 
@@ -64,6 +64,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--log",
+        type=output_file,
         metavar="FILE.csv",
         help="write the simulated world's TRUE trajectory (simulation.md's CSV)",
     )
