@@ -19,6 +19,7 @@ import contextlib
 import math
 import socket
 import ssl
+import ssl as ssl_module  # the `ssl` parameter of connect() hides the module there
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable
@@ -147,7 +148,18 @@ class MccClient:
             opening = asyncio.open_connection(
                 host, port, ssl=ssl, server_hostname=server_hostname or host
             )
-        reader, writer = await asyncio.wait_for(opening, timeout_s)
+        try:
+            reader, writer = await asyncio.wait_for(opening, timeout_s)
+        except (ConnectionResetError, ssl_module.SSLError) as e:
+            plain_peer = isinstance(e, ConnectionResetError) or "WRONG_VERSION" in str(e)
+            if ssl is None or isinstance(e, ssl_module.SSLCertVerificationError) or not plain_peer:
+                raise
+            # asyncio reports a peer that hangs up mid-handshake with an empty
+            # ConnectionResetError: what a plain robot does with a TLS ClientHello.
+            raise ConnectionResetError(
+                "the robot closed the connection during the TLS handshake: it does not seem to "
+                "serve TLS on this port (try without --tls)"
+            ) from e
         sock = writer.get_extra_info("socket")
         if sock is not None:
             with contextlib.suppress(OSError):

@@ -319,6 +319,7 @@ def sandbox(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
         mp.setattr(socket.socket, "connect_ex", _would_run("connect a socket"))
         mp.setattr(subprocess, "Popen", _would_run("start a process"))
         mp.setattr(os, "openpty", _would_run("open a pty"))
+        mp.setattr(os, "fork", _would_run("fork a process"))
         mp.setattr(altar.sim.run, "simulate", _would_run("simulate"))
         mp.setattr(altar.sim.compare, "compare", _would_run("run the controller bench"))
         mp.setattr(altar.study.runner, "run_tasks", _would_run("run a study"))

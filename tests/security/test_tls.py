@@ -306,6 +306,21 @@ def test_plain_client_of_a_tls_robot_is_told_at_once(
     assert any("plain TCP client" in r.getMessage() for r in caplog.records)
 
 
+def test_tls_client_of_a_plain_robot_is_told_so(keys: Keys) -> None:
+    async def main_() -> None:
+        async with MccServer(FakeRobot(), "127.0.0.1", 0) as server:
+            with pytest.raises(ConnectionResetError, match="does not seem to serve TLS"):
+                await MccClient.connect(
+                    "127.0.0.1",
+                    server.port,
+                    ssl=tls.client_context(keys.good),
+                    server_hostname=tls.ROBOT_HOSTNAME,
+                    keepalive_s=None,
+                )
+
+    asyncio.run(main_())
+
+
 def test_failed_handshake_is_logged(keys: Keys, caplog: pytest.LogCaptureFixture) -> None:
     async def test(server: MccServer, robot: FakeRobot) -> None:
         got, _ = await _attack(server.port, _attacker_context(keys.other, verify=None))

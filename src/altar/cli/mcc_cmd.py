@@ -249,7 +249,8 @@ async def _session(
         )
         return 2
     except OSError as e:
-        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {e}", file=sys.stderr)
+        why = str(e) or type(e).__name__  # asyncio raises some without a message
+        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {why}", file=sys.stderr)
         return 2
     try:
         return await action(client, args)
