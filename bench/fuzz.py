@@ -652,6 +652,11 @@ def _recording_robot_class() -> type:
 
 
 def _server_process(conn: Any, keys: str) -> None:
+    import logging
+
+    # Every intruder's refusal is logged (one warning per connection): here they are the point
+    # of the run and would bury the tables.
+    logging.getLogger("altar.server").setLevel(logging.ERROR)
     asyncio.run(_serve(conn, Path(keys)))
 
 
