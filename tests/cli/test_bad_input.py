@@ -56,7 +56,7 @@ def _walk(
 
 
 _PARSER = build_parser()
-COMMANDS = {path: chain for path, chain in _walk(_PARSER, ()) if path}
+COMMANDS = dict(_walk(_PARSER, ()))  # () is `altar` itself
 
 
 def _subcommands(parser: argparse.ArgumentParser) -> dict[str, Any]:
@@ -288,7 +288,9 @@ FOCUSED = _focused()
 
 def _focus_id(case: tuple[tuple[str, ...], argparse.Action]) -> str:
     path, action = case
-    return " ".join([*path, _long_option(action) if action.option_strings else action.dest])
+    return " ".join(
+        ["altar", *path, _long_option(action) if action.option_strings else action.dest]
+    )
 
 
 # --------------------------------------------------------------------------- the net
@@ -352,12 +354,12 @@ def check_rejected(argv: list[str]) -> None:
         pytest.fail(f"altar {' '.join(argv)}: went on to {e} with invalid arguments")
     lines = err.strip().splitlines()
     shown = f"altar {' '.join(argv)} → exit {status}, stderr:\n{err}"
-    assert status != 0, shown
+    assert status in (1, 2), shown  # 2: usage, file or connection; 1: some commands' own
     assert "Traceback" not in err, shown
     assert 1 <= len(lines) <= MAX_STDERR_LINES, shown
 
 
-@pytest.mark.parametrize("path", sorted(COMMANDS), ids=" ".join)
+@pytest.mark.parametrize("path", sorted(COMMANDS), ids=lambda p: " ".join(["altar", *p]))
 @settings(
     max_examples=12,
     # No wall-clock deadline (the project keeps timed assertions out of tests): the net above
@@ -390,7 +392,7 @@ def test_each_invalid_value_is_rejected_alone(
 
 def test_every_command_is_reached() -> None:
     """The tree walk found the commands (a broken walk would make the test above vacuous)."""
-    names = {p[0] for p in COMMANDS}
+    names = {p[0] for p in COMMANDS if p}
     assert {"mcc", "robot", "sim", "geo", "nmea", "keys"} <= names
     assert ("mcc", "waypoint", "add") in COMMANDS
     assert len(COMMANDS) >= 30
