@@ -87,6 +87,16 @@ class TlsGate(asyncio.Protocol):
         task.add_done_callback(self.tasks.discard)
 
     async def _open(self, transport: asyncio.Transport) -> None:
+        try:
+            await self._admit(transport)
+        except asyncio.CancelledError:  # the server closes: so does the half-open connection
+            transport.abort()
+            raise
+        except Exception as e:  # one odd connection must not go unreported, nor kill the rest
+            log.warning("could not open the connection from %s: %r", peer_text(transport), e)
+            transport.abort()
+
+    async def _admit(self, transport: asyncio.Transport) -> None:
         peer = peer_text(transport)
         try:
             first = await _peek(transport, self.handshake_timeout_s)

@@ -321,6 +321,40 @@ def test_tls_client_of_a_plain_robot_is_told_so(keys: Keys) -> None:
     asyncio.run(main_())
 
 
+def test_half_open_connections_end_with_the_server(
+    keys: Keys, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A connection that sends nothing is closed when the server closes (no socket left behind);
+    one that starts a handshake and stalls is dropped at the handshake timeout, and logged."""
+    import altar.server
+
+    monkeypatch.setattr(altar.server, "TLS_HANDSHAKE_TIMEOUT_S", 0.3)
+
+    async def main_() -> None:
+        server = MccServer(FakeRobot(), "127.0.0.1", 0, ssl=tls.server_context(keys.good))
+        await server.start()
+        stalled_r, stalled_w = await asyncio.open_connection("127.0.0.1", server.port)
+        stalled_w.write(b"\x16")  # a TLS record begins, and nothing follows
+        assert await asyncio.wait_for(stalled_r.read(100), 20.0) == b""
+        silent_r, silent_w = await asyncio.open_connection("127.0.0.1", server.port)
+
+        async def gated() -> None:
+            while not server._gates:  # accepted, waiting for its first byte
+                await asyncio.sleep(0.01)
+
+        await asyncio.wait_for(gated(), 20.0)
+        await server.close()
+        with contextlib.suppress(ConnectionResetError):
+            assert await asyncio.wait_for(silent_r.read(100), 20.0) == b""
+        assert not server._gates
+        for w in (stalled_w, silent_w):
+            w.close()
+
+    with caplog.at_level("WARNING", logger="altar.server"):
+        asyncio.run(main_())
+    assert any("taking longer than 0.3 s" in r.getMessage() for r in caplog.records)
+
+
 def test_failed_handshake_is_logged(keys: Keys, caplog: pytest.LogCaptureFixture) -> None:
     async def test(server: MccServer, robot: FakeRobot) -> None:
         got, _ = await _attack(server.port, _attacker_context(keys.other, verify=None))
