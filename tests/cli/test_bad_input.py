@@ -355,6 +355,8 @@ def check_rejected(argv: list[str]) -> None:
     lines = err.strip().splitlines()
     shown = f"altar {' '.join(argv)} → exit {status}, stderr:\n{err}"
     assert status in (1, 2), shown  # 2: usage, file or connection; 1: some commands' own
+    if "lists the options)" in err:  # argparse's usage error
+        assert status == 2, shown
     assert "Traceback" not in err, shown
     assert 1 <= len(lines) <= MAX_STDERR_LINES, shown
 
@@ -388,6 +390,13 @@ def test_each_invalid_value_is_rejected_alone(
     happens to trip first cannot hide a missing one."""
     path, action = case
     check_rejected(data.draw(bad_argv(path, sandbox, action), label="argv"))
+
+
+@pytest.mark.parametrize("path", sorted(COMMANDS), ids=lambda p: " ".join(["altar", *p]))
+def test_every_command_has_help(path: tuple[str, ...]) -> None:
+    status, out, err = run_cli([*path, "--help"])
+    assert status == 0 and err == ""
+    assert out.startswith("usage: altar") and len(out.splitlines()) >= 3
 
 
 def test_every_command_is_reached() -> None:
