@@ -242,6 +242,15 @@ def bad_argv(
         options: list[str] = []
         positionals: list[str] = []
         for action in _arguments(parser):
+            good = VALID.get((path, action.dest)) if focus is not None else None
+            if good is not None and action is not focus:
+                # A valid companion, so that the focused value is the only thing wrong.
+                value = good(where)
+                if action.option_strings:
+                    options.append(f"{_long_option(action)}={value}")
+                else:
+                    positionals.append(value)
+                continue
             if action.option_strings:
                 pick = action is focus or action.required
                 if focus is None and not pick:
@@ -264,6 +273,42 @@ def bad_argv(
         if last and focus is None and _subcommands(parser) and draw(st.booleans()):
             argv.append("no-such-command")
     return argv
+
+
+def _const(text: str) -> Callable[[Path], str]:
+    return lambda where: text
+
+
+FIELD = Path(__file__).parents[1] / "field" / "data" / "strip.geojson"
+
+#: Valid values of the arguments a command requires, where known (files made by `sandbox`), so
+#: that the focused test reaches the checks behind them. A command without entries here is still
+#: tested, with invalid companions.
+VALID: dict[tuple[tuple[str, ...], str], Callable[[Path], str]] = {
+    (("field", "plan"), "field"): _const(str(FIELD)),
+    (("field", "plan"), "width"): _const("3"),
+    (("field", "cover"), "field"): _const(str(FIELD)),
+    (("field", "cover"), "width"): _const("3"),
+    (("field", "cover"), "log"): lambda where: str(where / "trajectory.csv"),
+    (("calibrate", "iron"), "capture"): lambda where: str(where / "turn.nmea"),
+    (("mcc", "route", "send"), "file"): lambda where: str(where / "route.csv"),
+    (("mcc", "log-position"), "file"): lambda where: str(where / "positions.csv"),
+    (("mcc", "waypoint", "add"), "lat"): _const("57.0147"),
+    (("mcc", "waypoint", "add"), "lon"): _const("9.986"),
+    (("mcc", "drive"), "v"): _const("0"),
+    (("mcc", "drive"), "w"): _const("0"),
+    (("mcc", "mode", "set"), "mode"): _const("manual"),
+    (("mcc", "subscribe"), "sensors"): _const("gps"),
+    (("geo", "to-utm"), "lat"): _const("57.0147"),
+    (("geo", "to-utm"), "lon"): _const("9.986"),
+    (("geo", "to-latlon"), "zone"): _const("32"),
+    (("geo", "to-latlon"), "hemisphere"): _const("N"),
+    (("geo", "to-latlon"), "easting"): _const("559872"),
+    (("geo", "to-latlon"), "northing"): _const("6319454"),
+    (("dashboard",), "robot"): _const("127.0.0.1:7310"),
+    (("keys", "add-mcc"), "name"): _const("laptop"),
+    (("keys", "mavlink"), "file"): lambda where: str(where / "new-signing.key"),
+}
 
 
 def _focused() -> list[tuple[tuple[str, ...], argparse.Action]]:
@@ -309,6 +354,15 @@ def sandbox(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     where = tmp_path_factory.mktemp("bad-input")
     (where / "a-directory").mkdir()
     (where / "a-file.txt").write_bytes(b"\x00\xffnot what anyone expects\n")
+    (where / "route.csv").write_text("lat,lon\n57.0147,9.986\n57.0148,9.986\n")
+    (where / "trajectory.csv").write_text(
+        "t,x,y,heading,v,omega,v_left,v_right,segment,mode\n"
+        "0,0,0,0,0,0,0,0,0,2\n0.1,0.1,0,0,1,0,1,1,0,1\n"
+    )
+    from altar.sim.compass_emulator import Os5000Device, Os5000Params
+
+    device = Os5000Device(Os5000Params())
+    (where / "turn.nmea").write_bytes(b"".join(device.sentence(h * 2.0) for h in range(180)))
     import altar.mission.acceptance
     import altar.sim.compare
     import altar.sim.run

@@ -146,3 +146,21 @@ def test_usage_errors_are_one_line_and_a_pointer_to_help(
         "altar robot: argument --time-scale: invalid float value: 'fast'",
         "(`altar robot --help` lists the options)",
     ]
+
+
+def test_field_plan_narrow_width_is_an_error_not_an_empty_message(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    strip = Path(__file__).parents[1] / "field" / "data" / "strip.geojson"
+    err = _fails(["field", "plan", str(strip), "--width", "1e-9"], capsys)
+    assert "width 1e-09 m: the turns need" in err and "headland passes" in err
+
+
+def test_row_order_of_a_huge_skip_does_not_recurse_past_the_limit() -> None:
+    """A width far below the turning circle makes skip:K with K in the thousands (found by
+    `altar field plan --width 0.001`: a RecursionError)."""
+    from altar.field.order import min_jump, row_order
+
+    order = row_order(5000, "skip", 1500)
+    assert order is not None and sorted(order) == list(range(5000))
+    assert min_jump(order) >= 1500

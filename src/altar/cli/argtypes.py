@@ -198,9 +198,14 @@ def output_file(text: str) -> str:
 
 
 def directory(text: str) -> str:
-    """A directory that is used or created: anything but an existing non-directory."""
-    if Path(text).exists() and not Path(text).is_dir():
+    """A directory that is used or created (with its parents): neither it nor the nearest
+    existing parent may be something else than a directory."""
+    p = Path(text)
+    if p.exists() and not p.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} exists and is not a directory")
+    parent = next((q for q in p.parents if q.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {str(parent)!r} is not a directory")
     return text
 
 

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import directory, positive_float
 from altar.field.boundary import FieldError
 from altar.field.plan import PlanError, PlanRequest
 
@@ -65,11 +66,11 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="write the route: .csv (lat,lon, what `altar mcc route send` reads) or .geojson",
     )
-    plan.add_argument("--plot", metavar="DIR", help="write plan.png there")
+    plan.add_argument("--plot", type=directory, metavar="DIR", help="write plan.png there")
     plan.add_argument("--json", action="store_true", help="print the plan's figures as JSON")
     plan.add_argument(
         "--max-distance",
-        type=float,
+        type=positive_float,
         metavar="M",
         help="the robot's max_waypoint_distance_m (default: robot.toml's default)",
     )
@@ -84,7 +85,7 @@ def register(sub: Any) -> None:
     )
     _add_plan_options(cover)
     cover.add_argument("log", type=Path, help="trajectory log CSV")
-    cover.add_argument("--plot", metavar="DIR", help="write coverage.png there")
+    cover.add_argument("--plot", type=directory, metavar="DIR", help="write coverage.png there")
     cover.set_defaults(func=run_cover)
     p.set_defaults(func=lambda args: _no_sub(p))
 

@@ -42,11 +42,17 @@ def pattern_name(kind: str, k: int) -> str:
 
 #: Depth-first search budget (nodes) per block before falling back to the construction.
 SEARCH_BUDGET = 20_000
+#: The search recurses once per row of the block: a larger block (a skip:K of K > 100, from a
+#: working width far below the turning circle) goes to the construction, well inside Python's
+#: recursion limit.
+MAX_SEARCH_ROWS = 400
 
 
 def _searched(start: int, size: int, k: int, prev: int | None) -> list[int] | None:
     """A path over the block whose steps are all ≥ k, shortest steps first (so turns stay as
     narrow as the pattern allows), or None when the search budget runs out."""
+    if size > MAX_SEARCH_ROWS:
+        return None
     rows = set(range(start, start + size))
     budget = [SEARCH_BUDGET]
 

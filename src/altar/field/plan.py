@@ -262,6 +262,11 @@ def plan_field(field: Polygon, req: PlanRequest, vehicle: VehicleParams) -> Fiel
         tries = [req.headland_passes]
     else:
         n0 = min_headland_passes(req, needs)
+        if n0 > MAX_HEADLAND_PASSES:  # a very narrow width: no pass count would be tried
+            raise PlanError(
+                f"width {req.width_m:g} m: the turns need {n0} headland passes, more than the "
+                f"{MAX_HEADLAND_PASSES} planned at most; give a wider width or --headland-passes"
+            )
         tries = list(range(n0, min(n0 + 4, MAX_HEADLAND_PASSES) + 1))
     reason = ""
     for n in tries:
