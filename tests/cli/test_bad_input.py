@@ -5,11 +5,15 @@ added later is covered without touching this file. Each example builds an argv i
 argument given is invalid by construction (an unknown option, a flag with a value, a bad choice,
 a number that is NaN, infinite, out of its declared bounds or not a number, a directory where a
 file goes, a file where a directory goes, a malformed HOST:PORT or LAT,LON, …), runs `main()`
-in-process and checks: an exit status ≠ 0 (2 for argparse's usage errors), at most 4 lines on
+in-process and checks: exit status 1 or 2 (2 for argparse's usage errors), 1 to 4 lines on
 stderr, no traceback, and that nothing real started. The last part is the net that keeps the
 test short and safe: binding or connecting a socket, starting a process, opening a pty or
 starting a simulation raises `WouldRun`, which fails the example (a command must reject a bad
 value before it does any of those).
+
+Two tests: one per command with a few invalid arguments drawn at random, and one per argument
+alone (with valid companions for the required arguments of the commands listed in VALID), so
+that a check which another bad value happens to trip first cannot hide a missing one.
 """
 
 from __future__ import annotations
@@ -138,11 +142,14 @@ _BAD_TEXT: dict[str, st.SearchStrategy[str]] = {
     "pattern": st.sampled_from(["zigzag", "skip:0", "skip:x", "skip:-2"]),
     "angle": st.sampled_from(["north", "nan", "inf", "-inf"]),
     "dask": st.sampled_from(["nowhere", "localhost:8786"]),
-    "name": st.sampled_from(["bad/name", "-x", "a b", "é" * 70]),
     "mavlink": st.sampled_from(["bogus", "udpin:h:99999", "tcpin:", "udpout:h:x"]),
     "ntrip": st.sampled_from(["caster", "caster:2101", "caster/MOUNT", "caster:99999/M"]),
     # HOST, :PORT and HOST:PORT are all valid there; a bad port is not.
     "foxglove": st.sampled_from(["h:99999", "h:-1", "h:x", "127.0.0.1:65536"]),
+}
+#: The same for one command's own arguments (whose meaning another command's may not share).
+_BAD_TEXT_OF: dict[tuple[tuple[str, ...], str], st.SearchStrategy[str]] = {
+    (("keys", "add-mcc"), "name"): st.sampled_from(["bad/name", "-x", "a b", "é" * 70]),
 }
 
 
@@ -164,8 +171,11 @@ def _path_kind(action: argparse.Action) -> str | None:
     return None
 
 
-def _bad_value(action: argparse.Action, where: Path) -> st.SearchStrategy[str] | None:
-    """Values that are invalid for `action` whatever else is on the line; None: none known."""
+def _bad_value(
+    action: argparse.Action, where: Path, path: tuple[str, ...]
+) -> st.SearchStrategy[str] | None:
+    """Values that are invalid for `action` of `altar PATH` whatever else is on the line;
+    None: none known."""
     if action.choices is not None:
         return JUNK.filter(lambda s: s not in action.choices)  # type: ignore[operator]
     if action.type is any_float:
@@ -174,6 +184,8 @@ def _bad_value(action: argparse.Action, where: Path) -> st.SearchStrategy[str] |
     kind = _numeric_kind(action)
     if kind is not None:
         return _bad_numbers(action, kind)
+    if (path, action.dest) in _BAD_TEXT_OF:
+        return _BAD_TEXT_OF[(path, action.dest)]
     if action.dest in _BAD_TEXT:
         return _BAD_TEXT[action.dest]
     meta = _metavar(action)
@@ -205,21 +217,25 @@ def _long_option(action: argparse.Action) -> str:
     return (longs or action.option_strings)[0]
 
 
-def _testable(action: argparse.Action, where: Path) -> bool:
+def _testable(action: argparse.Action, where: Path, path: tuple[str, ...]) -> bool:
     """Whether an invalid value is known for `action` (flags: any value is one)."""
-    return action.nargs == 0 or _bad_value(action, where) is not None
+    return action.nargs == 0 or _bad_value(action, where, path) is not None
 
 
-def _bad_option(draw: st.DrawFn, action: argparse.Action, where: Path) -> str | None:
+def _bad_option(
+    draw: st.DrawFn, action: argparse.Action, where: Path, path: tuple[str, ...]
+) -> str | None:
     opt = _long_option(action)
     if action.nargs == 0:
         return f"{opt}={draw(JUNK)}"  # a flag takes no value
-    bad = _bad_value(action, where)
+    bad = _bad_value(action, where, path)
     return None if bad is None else f"{opt}={draw(bad)}"
 
 
-def _bad_positional(draw: st.DrawFn, action: argparse.Action, where: Path) -> str | None:
-    bad = _bad_value(action, where)
+def _bad_positional(
+    draw: st.DrawFn, action: argparse.Action, where: Path, path: tuple[str, ...]
+) -> str | None:
+    bad = _bad_value(action, where, path)
     if bad is None:
         return None
     # A value starting with "-" would be read as an option, unless it looks like a number.
@@ -257,11 +273,11 @@ def bad_argv(
                     pick = draw(st.integers(0, 4)) == 0
                 if not pick:
                     continue
-                value = _bad_option(draw, action, where)
+                value = _bad_option(draw, action, where, path[:i])
                 certain = certain or value is not None
                 options.append(value if value is not None else f"{_long_option(action)}=x")
                 continue
-            value = _bad_positional(draw, action, where)
+            value = _bad_positional(draw, action, where, path[:i])
             if value is None and action.nargs in ("?", "*"):
                 continue  # optional, and nothing invalid known for it
             certain = certain or value is not None
@@ -322,7 +338,8 @@ def _focused() -> list[tuple[tuple[str, ...], argparse.Action]]:
             continue
         for parser in chain:
             for action in _arguments(parser):
-                if id(action) not in seen and _testable(action, Path("/nonexistent")):
+                level = path[: chain.index(parser)]
+                if id(action) not in seen and _testable(action, Path("/nonexistent"), level):
                     seen.add(id(action))
                     cases.append((path, action))
     return cases
