@@ -385,8 +385,13 @@ def sandbox(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     import altar.sim.run
     import altar.study.runner
 
+    import altar.cli
+
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(where)  # relative defaults (keys/, out/, calibration.toml) land here
+        # One tree for every example: building it is most of an example's time (~25 ms), and
+        # argparse keeps no state between parses.
+        mp.setattr(altar.cli, "build_parser", lambda: _PARSER)
         mp.setattr(socket.socket, "bind", _would_run("bind a socket"))
         mp.setattr(socket.socket, "connect", _would_run("connect a socket"))
         mp.setattr(socket.socket, "connect_ex", _would_run("connect a socket"))
@@ -434,7 +439,7 @@ def check_rejected(argv: list[str]) -> None:
 
 @pytest.mark.parametrize("path", sorted(COMMANDS), ids=lambda p: " ".join(["altar", *p]))
 @settings(
-    max_examples=12,
+    max_examples=20,
     # No wall-clock deadline (the project keeps timed assertions out of tests): the net above
     # makes every example short by construction, and max_examples bounds their number.
     deadline=None,
@@ -449,7 +454,7 @@ def test_invalid_arguments_give_a_short_error(
 
 @pytest.mark.parametrize("case", FOCUSED, ids=_focus_id)
 @settings(
-    max_examples=4,
+    max_examples=6,
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
