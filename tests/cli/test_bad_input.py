@@ -380,12 +380,11 @@ def sandbox(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
 
     device = Os5000Device(Os5000Params())
     (where / "turn.nmea").write_bytes(b"".join(device.sentence(h * 2.0) for h in range(180)))
+    import altar.cli
     import altar.mission.acceptance
     import altar.sim.compare
     import altar.sim.run
     import altar.study.runner
-
-    import altar.cli
 
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(where)  # relative defaults (keys/, out/, calibration.toml) land here
