@@ -103,16 +103,18 @@ class TlsGate(asyncio.Protocol):
         except (TimeoutError, OSError):
             transport.abort()
             return
+        if not first:  # connected and left (a port check): nothing to refuse
+            log.debug("%s closed without sending a byte", peer)
+            transport.close()
+            return
         if first != bytes([TLS_HANDSHAKE]):
-            what = "closed without a byte" if not first else f"first byte 0x{first[0]:02X}"
             log.warning(
-                "refused a plain TCP client from %s on the TLS port (%s): this robot serves "
-                "mutual TLS only",
+                "refused a plain TCP client from %s on the TLS port (first byte 0x%02X): this "
+                "robot serves mutual TLS only",
                 peer,
-                what,
+                first[0],
             )
-            if first:
-                transport.write(TLS_ALERT_UNEXPECTED_MESSAGE)
+            transport.write(TLS_ALERT_UNEXPECTED_MESSAGE)
             transport.close()
             return
         loop = asyncio.get_running_loop()
