@@ -164,3 +164,12 @@ def test_row_order_of_a_huge_skip_does_not_recurse_past_the_limit() -> None:
     order = row_order(5000, "skip", 1500)
     assert order is not None and sorted(order) == list(range(5000))
     assert min_jump(order) >= 1500
+
+
+def test_a_binary_file_as_trajectory_log_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    binary = tmp_path / "run.mcap"
+    binary.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)))
+    err = _fails(["sim", "--score-log", str(binary)], capsys)
+    assert f"{binary}: not a trajectory CSV (not ASCII text)" in err

@@ -87,24 +87,27 @@ class Trajectory:
     def read_csv(path: str | Path) -> Trajectory:
         """Read a log written by `write_csv` (or by `altar robot --log`)."""
         tr = Trajectory()
-        with open(path, newline="", encoding="ascii") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None or tuple(header) not in (COLUMNS, FIELD_COLUMNS):
-                raise ValueError(
-                    f"{path}: header must be {','.join(COLUMNS)}[,working], got {header!r}"
-                )
-            width = len(header)
-            if width == len(FIELD_COLUMNS):
-                tr.working = []
-            for n, row in enumerate(reader, start=2):
-                if len(row) != width:
-                    raise ValueError(f"{path}:{n}: expected {width} cells, got {len(row)}")
-                try:
-                    t, x, y, h, v, w, vl, vr = (float(c) for c in row[:8])
-                    tr.append(t, x, y, h, v, w, vl, vr, int(row[8]), int(row[9]))
-                    if tr.working is not None:
-                        tr.working.append(int(row[10]))
-                except ValueError:
-                    raise ValueError(f"{path}:{n}: a cell is not numeric: {row!r}") from None
+        try:
+            with open(path, newline="", encoding="ascii") as f:
+                reader = csv.reader(f)
+                header = next(reader, None)
+                if header is None or tuple(header) not in (COLUMNS, FIELD_COLUMNS):
+                    raise ValueError(
+                        f"{path}: header must be {','.join(COLUMNS)}[,working], got {header!r}"
+                    )
+                width = len(header)
+                if width == len(FIELD_COLUMNS):
+                    tr.working = []
+                for n, row in enumerate(reader, start=2):
+                    if len(row) != width:
+                        raise ValueError(f"{path}:{n}: expected {width} cells, got {len(row)}")
+                    try:
+                        t, x, y, h, v, w, vl, vr = (float(c) for c in row[:8])
+                        tr.append(t, x, y, h, v, w, vl, vr, int(row[8]), int(row[9]))
+                        if tr.working is not None:
+                            tr.working.append(int(row[10]))
+                    except ValueError:
+                        raise ValueError(f"{path}:{n}: a cell is not numeric: {row!r}") from None
+        except UnicodeDecodeError:  # a binary file (a recording, say): name it
+            raise ValueError(f"{path}: not a trajectory CSV (not ASCII text)") from None
         return tr
