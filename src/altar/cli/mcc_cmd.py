@@ -16,6 +16,7 @@ from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import address, any_float, int_in, port, positive_float, seconds
 from altar.client import CommandRefused, ConnectionLost, MccClient
 from altar.mission.routefile import RouteFileError, parse_route
 from altar.protocol import (
@@ -60,20 +61,6 @@ def _non_negative(text: str) -> float:
     return value
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not (value > 0.0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number > 0")
-    return value
-
-
-def _host_port(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT (e.g. 127.0.0.1:7310)")
-    return host.strip("[]"), int(port)
-
-
 def robot_address(args: argparse.Namespace) -> tuple[str, int]:
     """--robot HOST:PORT, or its aliases --host / --port; both forms at once must agree."""
     host: str | None = args.host
@@ -106,6 +93,10 @@ def _rate_hz(text: str) -> float:
     return value
 
 
+# Get waypoints' from and to are one byte each on the wire.
+_INDEX = int_in(0, 255, "waypoint index")
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "mcc",
@@ -116,16 +107,18 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--robot",
-        type=_host_port,
+        type=address,
         metavar="HOST:PORT",
         help=f"the robot's MCC address, as for `altar dashboard` (default "
         f"{DEFAULT_HOST}:{DEFAULT_PORT})",
     )
     p.add_argument("--host", help=f"the robot's address (alias of --robot's HOST; {DEFAULT_HOST})")
     p.add_argument(
-        "--port", type=int, help=f"the robot's port (alias of --robot's PORT; {DEFAULT_PORT})"
+        "--port", type=port, help=f"the robot's port (alias of --robot's PORT; {DEFAULT_PORT})"
     )
-    p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the robot")
+    p.add_argument(
+        "--timeout", type=seconds, default=5.0, help="seconds to wait for the robot (> 0)"
+    )
     p.add_argument(
         "--tls",
         type=Path,
@@ -144,14 +137,18 @@ def register(sub: Any) -> None:
     wp = msub.add_parser("waypoint", help="add, clear or list waypoints")
     wsub = wp.add_subparsers(dest="waypoint_command", metavar="ACTION", required=True)
     add = wsub.add_parser("add", help="append one waypoint")
-    add.add_argument("lat", type=float, help="latitude, decimal degrees, north positive")
-    add.add_argument("lon", type=float, help="longitude, decimal degrees, east positive")
+    add.add_argument("lat", type=any_float, help="latitude, decimal degrees, north positive")
+    add.add_argument("lon", type=any_float, help="longitude, decimal degrees, east positive")
     add.set_defaults(func=_runner(_waypoint_add))
     clr = wsub.add_parser("clear", help="empty the robot's waypoint list")
     clr.set_defaults(func=_runner(_waypoint_clear))
     lst = wsub.add_parser("list", help="print waypoints as CSV (n,lat,lon; n is 1-based)")
-    lst.add_argument("--from", dest="from_index", type=int, default=0, help="first, 1-based")
-    lst.add_argument("--to", dest="to_index", type=int, default=0, help="last (0 = to the end)")
+    lst.add_argument(
+        "--from", dest="from_index", type=_INDEX, default=0, help="first, 1-based (0..255)"
+    )
+    lst.add_argument(
+        "--to", dest="to_index", type=_INDEX, default=0, help="last (0 = to the end; 0..255)"
+    )
     lst.set_defaults(func=_runner(_waypoint_list))
 
     route = msub.add_parser(
@@ -194,14 +191,14 @@ def register(sub: Any) -> None:
     )
     run.add_argument(
         "--status-timeout",
-        type=_positive,
+        type=positive_float,
         default=3.0,
         metavar="S",
         help="no Guidance status for S seconds means the link is lost (default 3)",
     )
     run.add_argument(
         "--progress-every",
-        type=_positive,
+        type=positive_float,
         default=10.0,
         metavar="S",
         help="without a terminal: a progress line every S seconds and per segment (default 10)",
@@ -225,8 +222,8 @@ def register(sub: Any) -> None:
         description="Sends Set differential; with --for, repeats it at 10 Hz so the dead-man "
         "(0.5 s) stays fed, then sends 0 0.",
     )
-    dr.add_argument("v", type=float, help="linear speed, m/s (|V| <= 2.59)")
-    dr.add_argument("w", type=float, help="angular speed, rad/s (|W| <= 3.51)")
+    dr.add_argument("v", type=any_float, help="linear speed, m/s (|V| <= 2.59)")
+    dr.add_argument("w", type=any_float, help="angular speed, rad/s (|W| <= 3.51)")
     dr.add_argument(
         "--for", dest="duration", type=_non_negative, default=0.0, help="seconds (default: once)"
     )
@@ -284,6 +281,8 @@ async def _session(
             args.points = read_route(args.file)  # before connecting: a bad file costs nothing
             if args.mcc_command == "run" and len(merged_route(args.points)) < 2:
                 raise UsageError(f"{args.file}: a route to run needs at least two waypoints")
+        if args.mcc_command == "log-position" and args.file.is_dir():
+            raise UsageError(f"{args.file} is a directory, not a route file to append to")
         tls: dict[str, Any] = {}
         if args.tls is not None:
             from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
@@ -303,8 +302,16 @@ async def _session(
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    except (OSError, TimeoutError) as e:
-        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {e}", file=sys.stderr)
+    except TimeoutError:  # its str() is empty: say what timed out
+        print(
+            f"{PROG}: cannot connect to {args.host}:{args.port}: no connection within "
+            f"--timeout {args.timeout:g} s",
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as e:
+        why = str(e) or type(e).__name__  # asyncio raises some without a message
+        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {why}", file=sys.stderr)
         return 2
     try:
         return await action(client, args)
@@ -314,7 +321,10 @@ async def _session(
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    except (ConnectionLost, OSError, TimeoutError) as e:
+    except TimeoutError:
+        print(f"{PROG}: {args.host}:{args.port} did not answer in time", file=sys.stderr)
+        return 2
+    except (ConnectionLost, OSError) as e:
         print(f"{PROG}: connection to {args.host}:{args.port} lost: {e}", file=sys.stderr)
         return 4 if args.mcc_command == "run" else 2
     finally:
@@ -404,9 +414,6 @@ async def _waypoint_clear(c: MccClient, args: argparse.Namespace) -> int:
 
 
 async def _waypoint_list(c: MccClient, args: argparse.Namespace) -> int:
-    for name in ("from_index", "to_index"):
-        if not 0 <= getattr(args, name) <= 255:
-            raise UsageError(f"--{name[:-6]} {getattr(args, name)} is not in 0..255")
     got = await c.get_waypoints(args.from_index, args.to_index)
     print("n,lat,lon")
     for n, (lat, lon) in enumerate(got.points, max(got.from_index, 1)):

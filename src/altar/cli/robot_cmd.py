@@ -11,10 +11,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import directory, existing_file, non_negative_float, output_file
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
 
 log = logging.getLogger("altar.robot")
+
+
+#: Where the MCC server listens unless told otherwise.
+DEFAULT_LISTEN = ("127.0.0.1", 7310)
 
 
 def _host_port(text: str) -> tuple[str, int]:
@@ -57,12 +62,13 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--listen",
         type=_host_port,
-        default=("127.0.0.1", 7310),
+        default=None,
         metavar="HOST:PORT",
-        help="MCC listen address (default 127.0.0.1:7310)",
+        help="MCC listen address (default: robot.toml's with --config, else 127.0.0.1:7310)",
     )
     p.add_argument(
         "--log",
+        type=output_file,
         metavar="FILE.csv",
         help="write the simulated world's TRUE trajectory (simulation.md's CSV)",
     )
@@ -89,6 +95,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--tls",
+        type=directory,
         metavar="DIR",
         help="serve the MCC over mutual TLS with the keys of `altar keys init DIR`",
     )
@@ -106,7 +113,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--max-xte-abort",
-        type=float,
+        type=non_negative_float,
         default=1.0,
         metavar="M",
         help="stop in auto when the cross-track error exceeds M metres after acquisition "
@@ -146,6 +153,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--mavlink-key",
+        type=existing_file,
         metavar="FILE",
         help="sign MAVLink with the key of `altar keys mavlink FILE` (required off loopback "
         "unless --insecure)",
@@ -155,6 +163,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--state-dir",
+        type=directory,
         metavar="DIR",
         help="where the robot keeps state across restarts (the MAVLink signing timestamp)",
     )
@@ -382,6 +391,14 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
+    if args.tls:
+        from altar.tls import server_context
+
+        try:
+            server_context(Path(args.tls))  # a bad key folder is named before anything starts
+        except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+            print(f"altar robot: --tls {args.tls}: {e}", file=sys.stderr)
+            return 2
     if args.config:
         from altar.runtime.hardware import run_hardware
 
@@ -389,10 +406,19 @@ def run(args: argparse.Namespace) -> int:
     if args.allow_client and not args.tls:
         print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
         return 2
-    if not args.time_scale > 0:
-        print(f"altar robot: --time-scale {args.time_scale} must be > 0", file=sys.stderr)
+    from altar.runtime.simulated import (
+        MAX_TIME_SCALE,
+        SimulatedRobot,
+        SimulatedRobotOptions,
+        default_scenario,
+    )
+
+    if not 0 < args.time_scale <= MAX_TIME_SCALE:
+        print(
+            f"altar robot: --time-scale {args.time_scale} is not in (0, {MAX_TIME_SCALE:g}]",
+            file=sys.stderr,
+        )
         return 2
-    from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
 
     try:
         mavlink = mavlink_options(args)
@@ -417,8 +443,8 @@ def run(args: argparse.Namespace) -> int:
     options = SimulatedRobotOptions(
         scenario=scenario,
         time_scale=args.time_scale,
-        listen_host=args.listen[0],
-        listen_port=args.listen[1],
+        listen_host=(args.listen or DEFAULT_LISTEN)[0],
+        listen_port=(args.listen or DEFAULT_LISTEN)[1],
         log_path=Path(args.log) if args.log else None,
         calibration_path=Path(args.calibration) if args.calibration else None,
         calibrated=args.calibrated,
@@ -463,6 +489,8 @@ async def _serve(robot: Any) -> int:
         await robot.stop()
         return 1
     print(f"altar robot: MCC port open on {robot.options.listen_host}:{robot.port}", flush=True)
+    for f in robot.options.scenario.faults.all:
+        print(f"altar robot: fault scheduled: {f.describe()}", flush=True)
     mavlink = robot.runtime.mavlink
     if mavlink is not None:
         where = ", ".join(f"{k}:{h}:{p}" for k, h, p in mavlink.addresses)
