@@ -124,3 +124,28 @@ def test_progress_never_runs_backwards_and_stays_in_range(samples):
         assert 0.0 <= p.fraction <= 1.0 and p.fraction >= last
         assert p.eta_s is None or p.eta_s >= 0.0
         last = p.fraction
+
+
+def test_progress_prints_lines_or_a_bar():
+    import io
+
+    from altar.mission.run import Progress
+    from altar.mission.runner import _Printer
+
+    out = io.StringIO()
+    lines = _Printer(out, bar=False, every_s=10.0)
+    p = Progress(1, 3, 0.25, 10.0, 30.0, 0.05)
+    lines.show(0.0, p)
+    lines.show(1.0, p)  # same segment, too soon: nothing
+    lines.show(2.0, Progress(2, 3, 0.5, 20.0, 20.0, 0.0))  # a new segment: a line
+    lines.show(3.0, Progress(2, 3, 0.6, 24.0, 16.0, 0.0), final=True)
+    assert out.getvalue().splitlines() == [
+        "segment 1/3   25.0 %  ETA 0:30",
+        "segment 2/3   50.0 %  ETA 0:20",
+        "segment 2/3   60.0 %  ETA 0:16",
+    ]
+    out = io.StringIO()
+    bar = _Printer(out, bar=True, every_s=10.0)
+    bar.show(0.0, p)
+    bar.close()
+    assert "segment 1/3   25.0 %  ETA 0:30  xte +0.05 m |" in out.getvalue()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -63,18 +64,19 @@ class _Printer:
         if bar:
             from tqdm import tqdm
 
+            # A terminal that reports no size (0 columns) would get an empty bar.
+            columns = shutil.get_terminal_size((80, 24)).columns or 80
             self._bar = tqdm(
                 total=100.0,
                 file=err,
-                bar_format="{desc} {percentage:5.1f}%|{bar}| {postfix}",
-                dynamic_ncols=True,
+                bar_format="{desc} |{bar}|",
+                ncols=max(60, columns),
             )
 
     def show(self, t_s: float, p: Progress, final: bool = False) -> None:
         if self._bar is not None:
-            eta = p.line().rsplit("ETA ", 1)[1]
-            self._bar.set_description_str(f"segment {p.segment}/{p.segments}", refresh=False)
-            self._bar.set_postfix_str(f"ETA {eta}  xte {p.cross_track_m:+.2f} m", refresh=False)
+            text = f"{p.line()}  xte {p.cross_track_m:+.2f} m"
+            self._bar.set_description_str(text, refresh=False)
             self._bar.n = round(100.0 * p.fraction, 1)
             self._bar.refresh()
             return
