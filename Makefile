@@ -8,7 +8,7 @@ CORE := src/altar/geo.py src/altar/nmea src/altar/vehicle src/altar/guidance src
         src/altar/planning src/altar/estimation src/altar/protocol src/altar/pure \
         src/altar/study/distribution.py src/altar/study/sampler.py src/altar/study/tomlfile.py \
         src/altar/study/summary.py \
-        src/altar/mission/session.py src/altar/rtk/rtcm.py src/altar/rtk/fragments.py \
+        src/altar/mission/session.py src/altar/mission/run.py src/altar/rtk/rtcm.py src/altar/rtk/fragments.py \
         src/altar/rtk/age.py
 
 .PHONY: venv run test lint typecheck pytest bench clean browser dashboard fuzz
@@ -41,7 +41,15 @@ SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/a
         src/altar/mavlink src/altar/rtk \
         src/altar/recorder
 
-SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py
+SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py src/altar/cli/mcc_cmd.py \
+        src/altar/cli/dashboard_cmd.py
+
+# The world as its own process (altar world) and the fault injection of issue 16.
+SHELL_MODULES += src/altar/cli/world_cmd.py
+
+# Bad input at the command line (README, "Commands"): the shared argparse types, `altar`'s
+# entry point and the TLS port's front door.
+SHELL_MODULES += src/altar/cli/argtypes.py src/altar/cli/__init__.py src/altar/server_tls.py
 SHELL_MODULES += src/altar/fleetwork src/altar/cli/fleet_cmd.py
 
 typecheck: venv

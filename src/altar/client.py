@@ -19,6 +19,7 @@ import contextlib
 import math
 import socket
 import ssl
+import ssl as ssl_module  # the `ssl` parameter of connect() hides the module there
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable
@@ -84,6 +85,14 @@ class WaypointList:
 
 _END = object()
 
+#: A TLS robot that closes a connection before sending a byte has refused the client after the
+#: handshake: its certificate passed the CA, so the allowlist is what is left (docs/security.md).
+_REFUSED_AFTER_HANDSHAKE = (
+    "the robot closed the connection right after the TLS handshake, before answering: it "
+    "most likely refused this MCC's certificate name (not on its --allow-client list; the "
+    "robot's log names the refusal)"
+)
+
 
 class MccClient:
     def __init__(
@@ -139,7 +148,18 @@ class MccClient:
             opening = asyncio.open_connection(
                 host, port, ssl=ssl, server_hostname=server_hostname or host
             )
-        reader, writer = await asyncio.wait_for(opening, timeout_s)
+        try:
+            reader, writer = await asyncio.wait_for(opening, timeout_s)
+        except (ConnectionResetError, ssl_module.SSLError) as e:
+            plain_peer = isinstance(e, ConnectionResetError) or "WRONG_VERSION" in str(e)
+            if ssl is None or isinstance(e, ssl_module.SSLCertVerificationError) or not plain_peer:
+                raise
+            # asyncio reports a peer that hangs up mid-handshake with an empty
+            # ConnectionResetError: what a plain robot does with a TLS ClientHello.
+            raise ConnectionResetError(
+                "the robot closed the connection during the TLS handshake: it does not seem to "
+                "serve TLS on this port (try without --tls)"
+            ) from e
         sock = writer.get_extra_info("socket")
         if sock is not None:
             with contextlib.suppress(OSError):
@@ -172,6 +192,11 @@ class MccClient:
     @property
     def closed(self) -> bool:
         return self._closed is not None
+
+    def set_system_error_listener(self, listener: Callable[[int], None] | None) -> None:
+        """Call `listener(code)` for each system error as it is decoded — in stream order with
+        the responses, which `system_errors()` (a queue of its own) cannot promise."""
+        self._on_system_error = listener
 
     # ---------------------------------------------------------------- requests
     async def request(self, make: Callable[[int], Request], *, check: bool = True) -> Response:
@@ -258,11 +283,20 @@ class MccClient:
     # ---------------------------------------------------------------- internals
     async def _read_loop(self) -> None:
         reason: BaseException = ConnectionLost("the robot closed the connection")
+        tls = self._writer.get_extra_info("ssl_object") is not None
         try:
             while True:
                 data = await self._reader.read(65536)
                 if not data:
+                    if tls and self.bytes_received == 0:
+                        reason = ConnectionLost(_REFUSED_AFTER_HANDSHAKE)
                     self._decoder.end_of_stream()
+                    break
+                if not tls and self.bytes_received == 0 and self._tls_answer(data):
+                    reason = ConnectionLost(
+                        "the robot answered with TLS: it serves mutual TLS only (connect "
+                        "with its key folder, e.g. altar mcc --tls DIR)"
+                    )
                     break
                 self.bytes_received += len(data)
                 self._decoder.feed(data)
@@ -271,10 +305,22 @@ class MccClient:
                     self._dispatch(packet, now)
         except ProtocolError as exc:
             reason = ConnectionLost(f"protocol error from the robot: {exc}")
+        except ConnectionResetError as exc:
+            refused = tls and self.bytes_received == 0
+            reason = ConnectionLost(
+                _REFUSED_AFTER_HANDSHAKE if refused else f"connection broke: {exc}"
+            )
         except (OSError, ConnectionError) as exc:
             reason = ConnectionLost(f"connection broke: {exc}")
         finally:
             self._fail(reason)
+
+    def _tls_answer(self, data: bytes) -> bool:
+        """The first bytes from a plain connection are a TLS record, not an answer."""
+        from altar.server_tls import looks_like_tls
+
+        first_header = self._pending[0][0].header if self._pending else None
+        return looks_like_tls(data) and data[0] != first_header
 
     def _dispatch(self, packet: object, now: float) -> None:
         if isinstance(packet, SystemErrorPacket):

@@ -44,17 +44,18 @@ def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) 
     runtime_config = config.runtime
     if args.controller:
         runtime_config = replace(runtime_config, controller=args.controller)
-    if args.listen != ("127.0.0.1", 7310):
+    if args.listen is not None:  # an explicit --listen wins over robot.toml, even the default
         runtime_config = replace(
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
         )
     try:
-        from altar.cli.robot_cmd import mavlink_options, ntrip_options
+        from altar.cli.robot_cmd import geofence_options, mavlink_options, ntrip_options
 
         runtime_config = replace(
             runtime_config,
             mavlink=mavlink_options(args, runtime_config.mavlink),
             ntrip=ntrip_options(args, runtime_config.ntrip),
+            planner=geofence_options(args, runtime_config.planner),
         )
     except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)

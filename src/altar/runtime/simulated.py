@@ -34,6 +34,7 @@ from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.planner_node import PlannerConfig
 from altar.runtime.runtime import EstimatorFactory, Runtime, RuntimeConfig, default_estimator
 from altar.sim.compass_emulator import CompassEmulator
+from altar.sim.fault_injector import FaultInjector
 from altar.sim.gps_emulator import GpsEmulator
 from altar.sim.robubox_base import BaseConfig
 from altar.sim.robubox_emulator import EmulatorConfig, RobuboxEmulator
@@ -64,6 +65,10 @@ def default_scenario() -> Scenario:
     )
 
 
+#: The largest time scale a simulated robot accepts (robot seconds per wall second).
+MAX_TIME_SCALE = 1000.0
+
+
 @dataclass(frozen=True, slots=True)
 class SimulatedRobotOptions:
     scenario: Scenario
@@ -92,10 +97,12 @@ class SimulatedRobotOptions:
     correction_timeout_s: float = 10.0
     #: The flight recorder (altar.recorder): an MCAP file, and/or Foxglove's live view.
     record: RecordOptions | None = None
+    #: The mission configuration (origin, geofence); None: the scenario's origin, no fence.
+    planner: PlannerConfig | None = None
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.time_scale <= 1000.0:
-            raise ValueError(f"time scale {self.time_scale!r} is not in (0, 1000]")
+        if not 0.0 < self.time_scale <= MAX_TIME_SCALE:
+            raise ValueError(f"time scale {self.time_scale!r} is not in (0, {MAX_TIME_SCALE:g}]")
 
 
 class SimulatedRobot:
@@ -127,7 +134,7 @@ class SimulatedRobot:
         )
         # The robot's configuration (its robot.toml): the scenario's [robot] table, not the truth.
         self.config = RuntimeConfig(
-            planner=PlannerConfig(origin=sc.origin),
+            planner=options.planner or PlannerConfig(origin=sc.origin),
             controller=options.controller or sc.controller,
             estimator=sc.robot.estimator,
             speed_scale=sc.speed_scale,
@@ -176,6 +183,15 @@ class SimulatedRobot:
             clock=lambda: self.world.t,
             advance_model=False,
         )
+        #: The scenario's [faults], injected through the emulators on the robot's clock.
+        self.faults = FaultInjector(
+            sc.faults,
+            self.gps_emulator,
+            self.compass_emulator,
+            self.base_emulator,
+            seed=sc.seed,
+            time_scale=options.time_scale,
+        )
         now = self.clock.now
         self.gps_driver = Mb100Driver(Mb100Config(path=str(tmp / "gps")), now)
         self.runtime.rtcm.write = self.gps_driver.send  # RTCM corrections to the receiver
@@ -215,6 +231,7 @@ class SimulatedRobot:
         mode = self.runtime.controller.mode
         while world.t + 0.005 <= t:
             world.step()
+            self.faults.update(world.t)
             if self.recorder is not None:
                 st = world.state
                 v, w = world.true_speeds()
@@ -332,6 +349,7 @@ class SimulatedRobot:
         if self.runtime.server is not None:
             await self.runtime.server.close()
         await self.runtime.close_mavlink()
+        await self.faults.close()
         if self.base_driver is not None:
             await self.base_driver.stop()
         await self.gps_driver.stop()
