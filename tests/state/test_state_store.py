@@ -176,7 +176,9 @@ def test_0x09_to_each_new_client_and_every_second_until_a_command(tmp_path):
 def test_state_is_a_directory(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("")
-    assert main(["robot", "--state", str(f)]) == 2
+    with pytest.raises(SystemExit) as exit_:  # argparse's usage error
+        main(["robot", "--state", str(f)])
+    assert exit_.value.code == 2
     assert "not a directory" in capsys.readouterr().err
     assert os.path.exists(f)
 

@@ -1,24 +1,24 @@
 """`altar mcc`: the dummy MCC of appendix B, one protocol command per subcommand.
 
 Exit status: 0 success, 1 the robot refused (the message names the error code), 2 usage, file or
-connection errors.
+connection errors. `altar mcc run` adds 3 (failsafe stop) and 4 (link lost, robot restarted).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import csv
 import json
 import math
 import sys
 import time
-import tomllib
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import address, any_float, int_in, port, positive_float, seconds
 from altar.client import CommandRefused, ConnectionLost, MccClient
+from altar.mission.routefile import RouteFileError, parse_route
 from altar.protocol import (
     MODE_NAMES,
     MODES_BY_NAME,
@@ -39,10 +39,6 @@ from altar.protocol import (
     Status,
 )
 from altar.protocol.codes import (
-    MAX_LAT_DEG,
-    MAX_LON_DEG,
-    MIN_LAT_DEG,
-    MIN_LON_DEG,
     system_error_meaning,
 )
 from altar.protocol.route import merged_route
@@ -65,6 +61,20 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def robot_address(args: argparse.Namespace) -> tuple[str, int]:
+    """--robot HOST:PORT, or its aliases --host / --port; both forms at once must agree."""
+    host: str | None = args.host
+    port: int | None = args.port
+    if args.robot is not None:
+        r_host, r_port = args.robot
+        if (host is not None and host != r_host) or (port is not None and port != r_port):
+            raise UsageError(
+                f"--robot {r_host}:{r_port} disagrees with --host/--port; give one of them"
+            )
+        return r_host, r_port
+    return host or DEFAULT_HOST, DEFAULT_PORT if port is None else port
+
+
 def _non_negative_int(text: str) -> int:
     value = int(text)
     if value < 0:
@@ -83,6 +93,10 @@ def _rate_hz(text: str) -> float:
     return value
 
 
+# Get waypoints' from and to are one byte each on the wire.
+_INDEX = int_in(0, 255, "waypoint index")
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser(
         "mcc",
@@ -91,9 +105,20 @@ def register(sub: Any) -> None:
         "Exit 0 on success, 1 when the robot refuses (the error code is named), 2 on usage, "
         "file or connection errors.",
     )
-    p.add_argument("--host", default=DEFAULT_HOST, help=f"robot address (default {DEFAULT_HOST})")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
-    p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the robot")
+    p.add_argument(
+        "--robot",
+        type=address,
+        metavar="HOST:PORT",
+        help=f"the robot's MCC address, as for `altar dashboard` (default "
+        f"{DEFAULT_HOST}:{DEFAULT_PORT})",
+    )
+    p.add_argument("--host", help=f"the robot's address (alias of --robot's HOST; {DEFAULT_HOST})")
+    p.add_argument(
+        "--port", type=port, help=f"the robot's port (alias of --robot's PORT; {DEFAULT_PORT})"
+    )
+    p.add_argument(
+        "--timeout", type=seconds, default=5.0, help="seconds to wait for the robot (> 0)"
+    )
     p.add_argument(
         "--tls",
         type=Path,
@@ -112,14 +137,18 @@ def register(sub: Any) -> None:
     wp = msub.add_parser("waypoint", help="add, clear or list waypoints")
     wsub = wp.add_subparsers(dest="waypoint_command", metavar="ACTION", required=True)
     add = wsub.add_parser("add", help="append one waypoint")
-    add.add_argument("lat", type=float, help="latitude, decimal degrees, north positive")
-    add.add_argument("lon", type=float, help="longitude, decimal degrees, east positive")
+    add.add_argument("lat", type=any_float, help="latitude, decimal degrees, north positive")
+    add.add_argument("lon", type=any_float, help="longitude, decimal degrees, east positive")
     add.set_defaults(func=_runner(_waypoint_add))
     clr = wsub.add_parser("clear", help="empty the robot's waypoint list")
     clr.set_defaults(func=_runner(_waypoint_clear))
     lst = wsub.add_parser("list", help="print waypoints as CSV (n,lat,lon; n is 1-based)")
-    lst.add_argument("--from", dest="from_index", type=int, default=0, help="first, 1-based")
-    lst.add_argument("--to", dest="to_index", type=int, default=0, help="last (0 = to the end)")
+    lst.add_argument(
+        "--from", dest="from_index", type=_INDEX, default=0, help="first, 1-based (0..255)"
+    )
+    lst.add_argument(
+        "--to", dest="to_index", type=_INDEX, default=0, help="last (0 = to the end; 0..255)"
+    )
     lst.set_defaults(func=_runner(_waypoint_list))
 
     route = msub.add_parser(
@@ -140,6 +169,42 @@ def register(sub: Any) -> None:
     send.add_argument("--start", action="store_true", help="set auto once the route is in")
     send.set_defaults(func=_runner(_route_send))
 
+    run = msub.add_parser(
+        "run",
+        help="drive a whole route: send it, start auto, follow it to the end",
+        description="Sends ROUTE (as `route send`: all or nothing, verified), sets auto and "
+        "stays connected so the robot's link stays alive, printing progress on stderr "
+        "(segment i/N, % of the route's length, ETA; a bar on a terminal). Finished means "
+        "Guidance bit2 (route active) cleared in auto, then standstill. Ctrl-C sends Abort. "
+        "Exit 0 finished; 1 the robot refused (e.g. auto without calibration or RTK) or the "
+        "run was interrupted (Abort, manual drive, mode set by another MCC); 2 usage, file or "
+        "connection errors; 3 failsafe stop (the system error is named); 4 link lost or the "
+        "robot restarted (system error 0x09).",
+    )
+    run.add_argument("file", type=Path, metavar="ROUTE", help="route file (.csv or .toml)")
+    run.add_argument("--force", action="store_true", help="set manual first if in auto")
+    run.add_argument(
+        "--hz",
+        type=_rate_hz,
+        default=5.0,
+        help="Guidance and Differential status rate (default 5 Hz)",
+    )
+    run.add_argument(
+        "--status-timeout",
+        type=positive_float,
+        default=3.0,
+        metavar="S",
+        help="no Guidance status for S seconds means the link is lost (default 3)",
+    )
+    run.add_argument(
+        "--progress-every",
+        type=positive_float,
+        default=10.0,
+        metavar="S",
+        help="without a terminal: a progress line every S seconds and per segment (default 10)",
+    )
+    run.set_defaults(func=_runner(_run))
+
     mode = msub.add_parser("mode", help="get or set the operation mode")
     modesub = mode.add_subparsers(dest="mode_command", metavar="ACTION", required=True)
     mget = modesub.add_parser("get", help="print auto, manual or calibrate")
@@ -157,8 +222,8 @@ def register(sub: Any) -> None:
         description="Sends Set differential; with --for, repeats it at 10 Hz so the dead-man "
         "(0.5 s) stays fed, then sends 0 0.",
     )
-    dr.add_argument("v", type=float, help="linear speed, m/s (|V| <= 2.59)")
-    dr.add_argument("w", type=float, help="angular speed, rad/s (|W| <= 3.51)")
+    dr.add_argument("v", type=any_float, help="linear speed, m/s (|V| <= 2.59)")
+    dr.add_argument("w", type=any_float, help="angular speed, rad/s (|W| <= 3.51)")
     dr.add_argument(
         "--for", dest="duration", type=_non_negative, default=0.0, help="seconds (default: once)"
     )
@@ -211,8 +276,13 @@ async def _session(
     action: Callable[[MccClient, argparse.Namespace], Awaitable[int]], args: argparse.Namespace
 ) -> int:
     try:
-        if args.mcc_command == "route":
+        args.host, args.port = robot_address(args)
+        if args.mcc_command in ("route", "run"):
             args.points = read_route(args.file)  # before connecting: a bad file costs nothing
+            if args.mcc_command == "run" and len(merged_route(args.points)) < 2:
+                raise UsageError(f"{args.file}: a route to run needs at least two waypoints")
+        if args.mcc_command == "log-position" and args.file.is_dir():
+            raise UsageError(f"{args.file} is a directory, not a route file to append to")
         tls: dict[str, Any] = {}
         if args.tls is not None:
             from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
@@ -224,12 +294,24 @@ async def _session(
                 }
             except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
                 raise UsageError(f"--tls {args.tls}: {e}") from None
-        client = await MccClient.connect(args.host, args.port, timeout_s=args.timeout, **tls)
+        # `run` holds the link for a whole route: a keep-alive well inside any link timeout.
+        keepalive_s = 0.5 if args.mcc_command == "run" else 1.0
+        client = await MccClient.connect(
+            args.host, args.port, timeout_s=args.timeout, keepalive_s=keepalive_s, **tls
+        )
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    except (OSError, TimeoutError) as e:
-        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {e}", file=sys.stderr)
+    except TimeoutError:  # its str() is empty: say what timed out
+        print(
+            f"{PROG}: cannot connect to {args.host}:{args.port}: no connection within "
+            f"--timeout {args.timeout:g} s",
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as e:
+        why = str(e) or type(e).__name__  # asyncio raises some without a message
+        print(f"{PROG}: cannot connect to {args.host}:{args.port}: {why}", file=sys.stderr)
         return 2
     try:
         return await action(client, args)
@@ -239,9 +321,12 @@ async def _session(
     except UsageError as e:
         print(f"{PROG}: {e}", file=sys.stderr)
         return 2
-    except (ConnectionLost, OSError, TimeoutError) as e:
-        print(f"{PROG}: connection to {args.host}:{args.port} lost: {e}", file=sys.stderr)
+    except TimeoutError:
+        print(f"{PROG}: {args.host}:{args.port} did not answer in time", file=sys.stderr)
         return 2
+    except (ConnectionLost, OSError) as e:
+        print(f"{PROG}: connection to {args.host}:{args.port} lost: {e}", file=sys.stderr)
+        return 4 if args.mcc_command == "run" else 2
     finally:
         await client.close()
 
@@ -255,46 +340,10 @@ def read_route(path: Path) -> list[tuple[float, float]]:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise UsageError(f"cannot read route file {path}: {e}") from None
-    if path.suffix.lower() == ".toml":
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise UsageError(f"{path}: {e}") from None
-        rows = data.get("waypoints_geo")
-        if not isinstance(rows, list):
-            raise UsageError(f"{path}: no waypoints_geo = [[lat, lon], …] array")
-        points = []
-        for i, row in enumerate(rows, 1):
-            if not (isinstance(row, list) and len(row) == 2):
-                raise UsageError(f"{path}: waypoints_geo[{i}] = {row!r} is not [lat, lon]")
-            points.append(_check_point(f"{path}: waypoints_geo[{i}]", row[0], row[1]))
-        return points
-    reader = csv.reader(text.splitlines())
-    header = next(reader, None)
-    names = [h.strip().lower() for h in header or []]
-    if "lat" not in names or "lon" not in names:
-        raise UsageError(f"{path}: the first line must be a CSV header with lat and lon columns")
-    i_lat, i_lon = names.index("lat"), names.index("lon")
-    points = []
-    for n, row in enumerate(reader, 2):
-        if not row or not "".join(row).strip():
-            continue
-        if len(row) <= max(i_lat, i_lon):
-            raise UsageError(f"{path}: line {n}: {','.join(row)!r} lacks lat or lon")
-        points.append(_check_point(f"{path}: line {n}", row[i_lat], row[i_lon]))
-    return points
-
-
-def _check_point(where: str, lat: object, lon: object) -> tuple[float, float]:
     try:
-        la, lo = float(lat), float(lon)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise UsageError(f"{where}: {lat!r}, {lon!r} are not numbers") from None
-    if not (math.isfinite(la) and MIN_LAT_DEG <= la <= MAX_LAT_DEG):
-        raise UsageError(f"{where}: latitude {la!r} is outside [-80, 84]")
-    if not (math.isfinite(lo) and MIN_LON_DEG <= lo <= MAX_LON_DEG):
-        raise UsageError(f"{where}: longitude {lo!r} is outside [-180, 180]")
-    return la, lo
+        return parse_route(text, str(path), toml=path.suffix.lower() == ".toml")
+    except RouteFileError as e:
+        raise UsageError(str(e)) from None
 
 
 # --------------------------------------------------------------------------- statuses as JSON
@@ -365,9 +414,6 @@ async def _waypoint_clear(c: MccClient, args: argparse.Namespace) -> int:
 
 
 async def _waypoint_list(c: MccClient, args: argparse.Namespace) -> int:
-    for name in ("from_index", "to_index"):
-        if not 0 <= getattr(args, name) <= 255:
-            raise UsageError(f"--{name[:-6]} {getattr(args, name)} is not in 0..255")
     got = await c.get_waypoints(args.from_index, args.to_index)
     print("n,lat,lon")
     for n, (lat, lon) in enumerate(got.points, max(got.from_index, 1)):
@@ -377,10 +423,41 @@ async def _waypoint_list(c: MccClient, args: argparse.Namespace) -> int:
 
 async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
     points: list[tuple[float, float]] = args.points
+    expected = await send_route(c, points, args.force)
+    if expected is None:
+        return 1
+    if args.start:
+        await c.set_mode(Mode.AUTO)
+    merged = len(points) - len(expected)
+    note = f" ({merged} merged into their predecessor, closer than 0.1 m)" if merged else ""
+    print(f"route sent: {len(expected)} waypoints{note}" + ("; auto started" if args.start else ""))
+    if args.start:
+        print(LINK_LOSS_HINT, file=sys.stderr)
+    return 0
+
+
+async def _run(c: MccClient, args: argparse.Namespace) -> int:
+    from altar.mission.runner import RunOptions, drive_route
+
+    expected = await send_route(c, args.points, args.force)
+    if expected is None:
+        return 1
+    print(f"route sent: {len(expected)} waypoints", file=sys.stderr)
+    options = RunOptions(
+        status_hz=args.hz, line_every_s=args.progress_every, status_timeout_s=args.status_timeout
+    )
+    return await drive_route(c, expected, options)
+
+
+async def send_route(
+    c: MccClient, points: list[tuple[float, float]], force: bool
+) -> tuple[tuple[float, float], ...] | None:
+    """Clear, add every point, read back and compare: the route as the robot holds it (close
+    points merged), or None after printing why not (the robot's list is cleared again)."""
     if await c.get_mode() == Mode.AUTO:
-        if not args.force:
+        if not force:
             print(f"{PROG}: the robot is in auto; --force sets manual first", file=sys.stderr)
-            return 1
+            return None
         await c.set_mode(Mode.MANUAL)
     await c.clear_waypoints()
     for i, (lat, lon) in enumerate(points, 1):
@@ -393,7 +470,7 @@ async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
                 "the robot's list was cleared",
                 file=sys.stderr,
             )
-            return 1
+            return None
     expected = tuple(merged_route(points))
     got = await c.get_waypoints(1, 0)
     if got.points != expected:
@@ -407,15 +484,8 @@ async def _route_send(c: MccClient, args: argparse.Namespace) -> int:
             f"{len(got.points)}, expected {len(expected)}); the robot's list was cleared",
             file=sys.stderr,
         )
-        return 1
-    if args.start:
-        await c.set_mode(Mode.AUTO)
-    merged = len(points) - len(expected)
-    note = f" ({merged} merged into their predecessor, closer than 0.1 m)" if merged else ""
-    print(f"route sent: {len(expected)} waypoints{note}" + ("; auto started" if args.start else ""))
-    if args.start:
-        print(LINK_LOSS_HINT, file=sys.stderr)
-    return 0
+        return None
+    return expected
 
 
 async def _clear_quietly(c: MccClient) -> None:
@@ -443,8 +513,9 @@ async def _mode_set(c: MccClient, args: argparse.Namespace) -> int:
 #: gone for its link timeout as lost (docs/safety.md).
 LINK_LOSS_HINT = (
     "note: this MCC disconnects now; a robot with link_loss = hold stops after its link "
-    "timeout (5 s) — keep a session open (e.g. `altar mcc subscribe guidance --hz 1`) or run "
-    "the robot with link_loss = continue"
+    "timeout (5 s) — `altar mcc run ROUTE` keeps the link for the whole route; or keep a "
+    "session open (e.g. `altar mcc subscribe guidance --hz 1`), or run the robot with "
+    "link_loss = continue"
 )
 
 

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from altar.cli.argtypes import directory, existing_file, non_negative_float, output_file
 from altar.runtime.state_store import CALIBRATION_FILE, LOGS_DIR
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
@@ -68,6 +69,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--log",
+        type=output_file,
         metavar="FILE.csv",
         help="write the simulated world's TRUE trajectory (simulation.md's CSV)",
     )
@@ -94,6 +96,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--tls",
+        type=directory,
         metavar="DIR",
         help="serve the MCC over mutual TLS with the keys of `altar keys init DIR`",
     )
@@ -111,7 +114,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--max-xte-abort",
-        type=float,
+        type=non_negative_float,
         default=1.0,
         metavar="M",
         help="stop in auto when the cross-track error exceeds M metres after acquisition "
@@ -151,6 +154,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--mavlink-key",
+        type=existing_file,
         metavar="FILE",
         help="sign MAVLink with the key of `altar keys mavlink FILE` (required off loopback "
         "unless --insecure)",
@@ -162,6 +166,7 @@ def register(sub: Any) -> None:
         "--state",
         "--state-dir",
         dest="state_dir",
+        type=directory,
         metavar="DIR",
         help="the robot's state directory, kept across crashes and restarts: the route, cursor, "
         "mission origin, geofence and parameters (state.json), the calibration "
@@ -213,6 +218,32 @@ def register(sub: Any) -> None:
         metavar="HOST:PORT",
         help="serve the run live to Foxglove or Lichtblick over WebSocket (default "
         "127.0.0.1:8765; another address needs --insecure)",
+    )
+    fence = p.add_argument_group(
+        "geofence",
+        "a field file as the geofence (docs/field.md, 'Geofence'): waypoints outside it or in "
+        "a hole are refused (0x03); the vehicle's centre leaving it or entering a hole is a "
+        "safety stop (0x08). Replaces robot.toml's [mission] geofence.",
+    )
+    fence.add_argument(
+        "--geofence",
+        metavar="FIELD",
+        help="field file (GeoJSON, KML, WKT, ISOXML TASKDATA.XML); its holes are keep-out areas",
+    )
+    fence.add_argument(
+        "--geofence-margin",
+        type=float,
+        default=None,
+        metavar="M",
+        help="how far (m) the vehicle's centre may go past the field's edge or into a hole "
+        "before the stop (default 0.5; negative: that far inside)",
+    )
+    fence.add_argument(
+        "--geofence-part",
+        type=int,
+        default=None,
+        metavar="N",
+        help="which polygon of a file holding several (1-based)",
     )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
@@ -287,6 +318,27 @@ def mavlink_options(args: argparse.Namespace, base: Any = None) -> Any:
     if state:
         m = replace(m, state_dir=Path(state))
     return m
+
+
+def geofence_options(args: argparse.Namespace, planner: Any) -> Any:
+    """The planner's configuration with --geofence FIELD applied (ValueError names the file);
+    without --geofence the configuration's own. A fence needs the mission frame from the start:
+    without a configured origin the fence's first vertex becomes it."""
+    from dataclasses import replace
+
+    from altar.field.fence import DEFAULT_GEOFENCE_MARGIN_M
+    from altar.fieldwork.fence import load_geofence
+
+    path = getattr(args, "geofence", None)
+    margin = getattr(args, "geofence_margin", None)
+    part = getattr(args, "geofence_part", None)
+    if path is None:
+        if margin is not None or part is not None:
+            raise ValueError("--geofence-margin and --geofence-part need --geofence FIELD")
+        return planner
+    fence = load_geofence(path, DEFAULT_GEOFENCE_MARGIN_M if margin is None else margin, part)
+    origin = planner.origin if planner.origin is not None else fence.exterior[0]
+    return replace(planner, origin=origin, geofence=fence.exterior, geofence_holes=fence.holes)
 
 
 DEFAULT_RECORD_MAX_MB = 100.0
@@ -371,6 +423,14 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
+    if args.tls:
+        from altar.tls import server_context
+
+        try:
+            server_context(Path(args.tls))  # a bad key folder is named before anything starts
+        except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+            print(f"altar robot: --tls {args.tls}: {e}", file=sys.stderr)
+            return 2
     if args.config:
         from altar.runtime.hardware import run_hardware
 
@@ -378,10 +438,19 @@ def run(args: argparse.Namespace) -> int:
     if args.allow_client and not args.tls:
         print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
         return 2
-    if not args.time_scale > 0:
-        print(f"altar robot: --time-scale {args.time_scale} must be > 0", file=sys.stderr)
+    from altar.runtime.simulated import (
+        MAX_TIME_SCALE,
+        SimulatedRobot,
+        SimulatedRobotOptions,
+        default_scenario,
+    )
+
+    if not 0 < args.time_scale <= MAX_TIME_SCALE:
+        print(
+            f"altar robot: --time-scale {args.time_scale} is not in (0, {MAX_TIME_SCALE:g}]",
+            file=sys.stderr,
+        )
         return 2
-    from altar.runtime.simulated import SimulatedRobot, SimulatedRobotOptions, default_scenario
 
     try:
         mavlink = mavlink_options(args)
@@ -394,6 +463,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     except ScenarioError as e:
+        print(f"altar robot: {e}", file=sys.stderr)
+        return 2
+    from altar.runtime.planner_node import PlannerConfig
+
+    try:
+        # The simulated robot's mission frame is the scenario's origin.
+        planner = geofence_options(args, PlannerConfig(origin=scenario.origin))
+    except ValueError as e:
         print(f"altar robot: {e}", file=sys.stderr)
         return 2
     options = SimulatedRobotOptions(
@@ -420,6 +497,7 @@ def run(args: argparse.Namespace) -> int:
         mavlink=mavlink,
         ntrip=ntrip,
         state_dir=state,
+        planner=planner,
     )
     try:
         return asyncio.run(_serve(SimulatedRobot(options)))

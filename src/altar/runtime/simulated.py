@@ -65,6 +65,10 @@ def default_scenario() -> Scenario:
     )
 
 
+#: The largest time scale a simulated robot accepts (robot seconds per wall second).
+MAX_TIME_SCALE = 1000.0
+
+
 @dataclass(frozen=True, slots=True)
 class SimulatedRobotOptions:
     scenario: Scenario
@@ -95,10 +99,12 @@ class SimulatedRobotOptions:
     record: RecordOptions | None = None
     #: The robot's state directory (`--state`): route, cursor, … kept across restarts.
     state_dir: Path | None = None
+    #: The mission configuration (origin, geofence); None: the scenario's origin, no fence.
+    planner: PlannerConfig | None = None
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.time_scale <= 1000.0:
-            raise ValueError(f"time scale {self.time_scale!r} is not in (0, 1000]")
+        if not 0.0 < self.time_scale <= MAX_TIME_SCALE:
+            raise ValueError(f"time scale {self.time_scale!r} is not in (0, {MAX_TIME_SCALE:g}]")
 
 
 class SimulatedRobot:
@@ -130,7 +136,7 @@ class SimulatedRobot:
         )
         # The robot's configuration (its robot.toml): the scenario's [robot] table, not the truth.
         self.config = RuntimeConfig(
-            planner=PlannerConfig(origin=sc.origin),
+            planner=options.planner or PlannerConfig(origin=sc.origin),
             controller=options.controller or sc.controller,
             estimator=sc.robot.estimator,
             speed_scale=sc.speed_scale,

@@ -1,0 +1,742 @@
+"""The fleet supervisor: sans-IO, given the plan, the robots' states and the time, it answers with
+per-robot commands. The same object runs in `altar fleet sim` and would run over the network.
+
+How robots are kept apart (a multi-AGV traffic manager's zone reservation, on paths):
+- Each robot is granted its path piece by piece; a piece ends at a hold point (path.py). Its
+  *claim* is the path from where it is to the end of what it was granted: it is somewhere on it
+  until it is granted more, and it stops at its end.
+- A piece is granted only if the claim it makes stays `min_separation_m + 2 · margin_m` from
+  every other robot's claim (margin_m covers tracking error and the corners' arcs cutting inside
+  the polyline), and no row in it is a neighbour (lanes less than 1.5 widths apart, overlapping
+  along the rows) of a row in another robot's claim: adjacent robots never work adjacent rows at
+  the same time. So centre-to-centre distance never falls below min_separation_m, whatever the
+  speeds, as long as each robot tracks within the margin.
+- A robot whose next piece is refused waits at its hold point (its route simply ends there).
+  Grants are made `lookahead_m` ahead, so a robot that is not refused never slows down.
+- A robot stopped for good (down) keeps its spot as a claim. Its remaining work goes to the
+  others (split by time, nearest first); a robot held `stall_s` by claims that do not move
+  (robots down, finished or themselves held) detours around them, dropping the part of its
+  path they block.
+- abort() stops every robot (the operator's Abort): nothing more is granted.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from altar.field.plan import FieldPlan
+from altar.field.space import TRANSIT, RouteBuilder, TransitSpace, cell_transit
+from altar.field.turns import TurnNeeds, corner_fits, turn_needs
+from altar.fleet.path import RobotPath
+from altar.fleet.work import ARC_TASK, ROW_TASK, FleetWork, Task, _split_by, split_work
+from altar.vehicle.params import VehicleParams
+
+XY = tuple[float, float]
+
+#: A transit corner the corner planner cannot drive may be driven wide, up to this far from its
+#: vertex (m): the default law's join swings out where a corner has too little room (a 3.7 m
+#: excursion was seen at a 135° transit corner with a 2.2 m leg after it).
+SHARP_CORNER_REACH_M = 4.5
+#: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
+#: where transits may go (they keep 0.1 m beyond the keep-out).
+CUT_EXTRA_M = 0.3
+
+
+@dataclass(frozen=True, slots=True)
+class FleetParams:
+    min_separation_m: float = 2.5
+    #: How far a robot may be off its path (tracking, corner arcs inside the polyline), m.
+    margin_m: float = 0.5
+    #: Grants are made while the robot is this far from the end of what it holds (m).
+    lookahead_m: float = 10.0
+    #: Spacing of hold points along working segments (m).
+    piece_m: float = 5.0
+    #: Hold points keep this far from a working segment's ends (so off the headland turns), m.
+    hold_clear_m: float = 4.5
+    #: A robot held this long by claims that do not move detours around them (s).
+    stall_s: float = 20.0
+    #: Below this speed a robot counts as standing (m/s).
+    standing_mps: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("min_separation_m", "lookahead_m", "piece_m", "stall_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if not (math.isfinite(self.margin_m) and self.margin_m >= 0.0):
+            raise ValueError(f"margin_m must be ≥ 0, got {self.margin_m!r}")
+
+    @property
+    def clearance_m(self) -> float:
+        return self.min_separation_m + 2.0 * self.margin_m
+
+
+@dataclass(frozen=True, slots=True)
+class RobotState:
+    """What the supervisor knows of one robot."""
+
+    x_m: float
+    y_m: float
+    v_mps: float = 0.0
+    #: Stopped for good: failsafe stop, lost link, a restart not resumed.
+    down: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """For one robot: waypoints to append to its route, then whether to (re)enter auto."""
+
+    robot: str
+    append: tuple[XY, ...] = ()
+    auto: bool = False
+    abort: bool = False
+
+
+@dataclass(slots=True)
+class _Robot:
+    name: str
+    path: RobotPath
+    #: Waypoints of the path already sent (the grant ends at points[sent - 1]).
+    sent: int = 0
+    seg: int = 0
+    s: float = 0.0
+    pos: XY = (0.0, 0.0)
+    v: float = 0.0
+    down: bool = False
+    started: bool = False
+    #: Task ids in path order with the index of their first and last path point.
+    spans: list[tuple[Task, int, int]] = field(default_factory=list)
+    held_since: float | None = None
+    holds: int = 0
+    hold_time_s: float = 0.0
+    blocked_by: set[str] = field(default_factory=set)
+    parked: bool = False
+
+    @property
+    def grant_end_s(self) -> float:
+        return self.path.cum[max(self.sent - 1, 0)]
+
+    @property
+    def done(self) -> bool:
+        return not self.down and self.sent >= len(self.path.points) and self.at_end
+
+    @property
+    def at_end(self) -> bool:
+        return self.path.cum[-1] - self.s < 0.3
+
+
+class Supervisor:
+    def __init__(
+        self,
+        plan: FieldPlan,
+        names: Sequence[str],
+        vehicle: VehicleParams,
+        params: FleetParams | None = None,
+        starts: Sequence[XY | None] | None = None,
+        speed_scale: float = 1.0,
+    ) -> None:
+        if not names:
+            raise ValueError("a fleet needs at least one robot")
+        if len(set(names)) != len(names):
+            raise ValueError(f"robot names must differ, got {list(names)!r}")
+        self.params = params if params is not None else FleetParams()
+        self.plan = plan
+        self.vehicle = vehicle
+        self.needs: TurnNeeds = turn_needs(vehicle)
+        self.work: FleetWork = split_work(plan, len(names), vehicle, speed_scale)
+        self.aborted = False
+        self.reassigned_rows = 0
+        self.dropped_m = 0.0
+        #: Robots that will not move (down, or finished): name → where they stand.
+        self._obstacles: dict[str, XY] = {}
+        self._space = self._make_space()
+        self.robots: dict[str, _Robot] = {}
+        arcs = list(self.work.arcs)
+        for k, name in enumerate(names):
+            p = RobotPath()
+            given = starts[k] if starts is not None and k < len(starts) else None
+            start = given if given is not None else self.default_start(k)
+            p.start(start)
+            r = _Robot(name, p, pos=start)
+            self.robots[name] = r
+            if k < len(arcs):
+                self._append_task(r, arcs[k])
+        self._assign_blocks()
+        for r in self.robots.values():
+            r.path.finish()
+
+    # --- set-up ---------------------------------------------------------------------------
+    def default_start(self, k: int) -> XY:
+        """Robot k's start when the scenario gives none: the beginning of its headland arc (or
+        of its row block, for a field without headland passes)."""
+        if k < len(self.work.arcs):
+            return self.work.arcs[k].points[0]
+        block = self.work.blocks[k] if k < len(self.work.blocks) else ()
+        if block:
+            return block[0].points[0]
+        return self.plan.waypoints[0]
+
+    def default_heading(self, k: int) -> float:
+        """Heading (rad CCW from east) along the first segment of robot k's default start."""
+        if k < len(self.work.arcs):
+            a, b = self.work.arcs[k].points[:2]
+        elif k < len(self.work.blocks) and self.work.blocks[k]:
+            a, b = self.work.blocks[k][0].points[:2]
+        else:
+            a, b = self.plan.waypoints[:2]
+        return math.atan2(b[1] - a[1], b[0] - a[0])
+
+    def _make_space(self) -> TransitSpace:
+        field: BaseGeometry = self.plan.field
+        # Transits keep their centre line keep_out + 0.1 m from a robot that will not move (the
+        # transit space already keeps half the body's width off every edge).
+        r = max(self._keep_out_m + 0.1 - self.needs.body_half_width_m, 0.1)
+        for p in self._obstacles.values():
+            field = field.difference(Point(p).buffer(r, quad_segs=8))
+        if not isinstance(field, Polygon):
+            parts = [g for g in getattr(field, "geoms", []) if isinstance(g, Polygon)]
+            field = max(parts, key=lambda g: g.area) if parts else self.plan.field
+        return TransitSpace(field, self.needs.body_reach_m, self.needs.body_half_width_m)
+
+    def _assign_blocks(self) -> None:
+        """Give each robot a row block. When the arcs end on the innermost pass, robots keep
+        going round it, the convoy's way, to the point nearest their block's first row: blocks
+        are dealt in the loop's order, rotated so the longest such approach is shortest, and no
+        robot crosses unworked rows to get to its block. Otherwise the nearest block, greedily."""
+        blocks = [b for b in self.work.blocks if b]
+        robots = list(self.robots.values())
+        if self.work.arcs_end_on_loop and len(self.work.arcs) == len(robots):
+            loop = self.work.loops[-1]
+            c = loop.length
+            s_r = [loop.project(Point(r.path.end)) for r in robots]
+            s_b = [loop.project(Point(b[0].points[0])) for b in blocks]
+            ro = sorted(range(len(robots)), key=lambda i: s_r[i])
+            bo = sorted(range(len(blocks)), key=lambda j: s_b[j])
+            best: tuple[float, int] | None = None
+            for rot in range(len(robots)):
+                worst = 0.0
+                for k, i in enumerate(ro):
+                    if k < len(bo):
+                        j = bo[(k + rot) % len(bo)]
+                        worst = max(worst, (s_b[j] - s_r[i]) % c)
+                if best is None or worst < best[0]:
+                    best = (worst, rot)
+            assert best is not None
+            for k, i in enumerate(ro):
+                if k >= len(bo):
+                    continue
+                j = bo[(k + best[1]) % len(bo)]
+                r = robots[i]
+                ahead = (s_b[j] - s_r[i]) % c
+                if ahead > self.params.piece_m:
+                    # On worked headland, the convoy's way: a robot may wait anywhere on it.
+                    for q in _loop_points(loop, s_r[i], s_r[i] + ahead):
+                        r.path.add(q, TRANSIT, None, -1, 0)
+                        r.path.holdable[-1] = True
+                for t in blocks[j]:
+                    self._append_task(r, t)
+            return
+        pairs = sorted(
+            (math.dist(r.path.end, b[0].points[0]), i, j)
+            for i, b in enumerate(blocks)
+            for j, r in enumerate(robots)
+        )
+        used_b: set[int] = set()
+        used_r: set[int] = set()
+        for _, i, j in pairs:
+            if i in used_b or j in used_r:
+                continue
+            used_b.add(i)
+            used_r.add(j)
+            for t in blocks[i]:
+                self._append_task(robots[j], t)
+
+    def _append_task(self, r: _Robot, task: Task) -> None:
+        """Append a task to a robot's path: by the plan's own lead-in when the robot comes
+        straight from the task before it in the plan, else by a transit."""
+        p = r.path
+        prm = self.params
+        prev = r.spans[-1][0] if r.spans else None
+        if task.kind == ROW_TASK and not (prev is not None and task.lead_from == prev.id):
+            task = self._oriented(task, p.end)
+        lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
+        phase = 0 if task.kind == ARC_TASK else 1
+        start = task.points[0]
+        if (
+            prev is not None
+            and task.lead_from == prev.id
+            and math.dist(p.end, prev.points[-1]) < 1e-6
+        ):
+            # The plan's turn: its points after the previous row's end, then this row's start.
+            if task.lead:
+                for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
+                    p.add(q, k, None, -1, phase)
+        elif math.dist(p.end, start) <= 2.0 * self.needs.min_leg_m:
+            # Close by (the convoy's approach ends where the row's line meets the innermost
+            # pass): one corner onto the row. On the row's own line, the row starts right there
+            # (a waypoint a few decimetres on would leave the corner no room).
+            if not _on_line(p.end, task.points[0], task.points[1]):
+                p.add(start, TRANSIT, None, -1, phase)
+        elif math.dist(p.end, start) > 1e-6:
+            pts = self._transit(p, task)
+            for q in pts[:-1]:
+                p.add_densified(q, TRANSIT, None, -1, prm.piece_m, prm.hold_clear_m, phase)
+            p.add(pts[-1], TRANSIT, None, -1, phase)
+        i0 = len(p.points) - 1
+        for q, k in zip(task.points[1:], task.kinds, strict=True):
+            p.add_densified(q, k, lane, task.id, prm.piece_m, prm.hold_clear_m, phase)
+        r.spans.append((task, i0, len(p.points) - 1))
+
+    def _oriented(self, task: Task, here: XY) -> Task:
+        """A row reached by a transit may be worked either way: towards a robot that will not
+        move when one stands near it (the row then ends at the cut round it and the robot leaves
+        sideways, never passing it), else from the end nearer to where the robot comes from."""
+        a, b = task.points[0], task.points[-1]
+        spots = list(self._obstacles.values())
+        near = self.params.clearance_m + self.needs.min_leg_m + CUT_EXTRA_M
+        if spots:
+            da = min(math.dist(a, q) for q in spots)
+            db = min(math.dist(b, q) for q in spots)
+            if min(da, db) < near:
+                flip = da < db
+                return _reversed(task) if flip else task
+        return _reversed(task) if math.dist(here, b) < math.dist(here, a) else task
+
+    def _transit(self, p: RobotPath, task: Task) -> list[XY]:
+        b = RouteBuilder()
+        b.points = list(p.points[-2:]) if len(p.points) >= 2 else [p.end]
+        b.kinds = [TRANSIT] * (len(b.points) - 1)
+        a0, a1 = task.points[0], task.points[1]
+        d = math.dist(a0, a1)
+        into = ((a1[0] - a0[0]) / d, (a1[1] - a0[1]) / d) if d > 0 else (1.0, 0.0)
+        return cell_transit(self._space, b, a0, into, self.needs)
+
+    # --- the step -------------------------------------------------------------------------
+    def abort(self) -> None:
+        """The operator's Abort: every robot stops; nothing more is granted."""
+        self.aborted = True
+
+    @property
+    def finished(self) -> bool:
+        """Every robot that is not down has driven all of its work."""
+        return all(r.done or r.down for r in self.robots.values())
+
+    @property
+    def stuck(self) -> bool:
+        """No robot is up (the field cannot be finished)."""
+        return all(r.down for r in self.robots.values()) and not self.finished
+
+    def step(self, t_s: float, states: Mapping[str, RobotState]) -> list[Command]:
+        out: list[Command] = []
+        if self.aborted:
+            return [Command(n, abort=True) for n, r in self.robots.items() if not r.down]
+        newly_down = []
+        for name, r in self.robots.items():
+            st = states.get(name)
+            if st is None:
+                continue
+            r.pos = (st.x_m, st.y_m)
+            r.v = st.v_mps
+            if st.down and not r.down:
+                r.down = True
+                newly_down.append(r)
+            if not r.down:
+                # Over everything granted: a robot cannot be beyond its grant.
+                r.seg, r.s = r.path.project(r.pos, r.seg, max(r.sent - 2, r.seg))
+                r.s = min(r.s, r.grant_end_s)
+        for r in newly_down:
+            self._reassign(r)
+        for r in self.robots.values():
+            if r.done and not r.parked:
+                self._park(r)
+        claims = {n: self._claim(r) for n, r in self.robots.items()}
+        for name, r in self.robots.items():
+            if r.down:
+                continue
+            cmd = self._grant(t_s, r, claims)
+            if cmd is not None:
+                claims[name] = self._claim(r)
+                out.append(cmd)
+        return out
+
+    def _claim(self, r: _Robot) -> tuple[BaseGeometry, list[tuple[float, float, float]]]:
+        """The robot's claim: its position and the path from there to its grant end; the lanes
+        of the rows in it."""
+        p = r.path
+        coasting = r.down and abs(r.v) >= self.params.standing_mps
+        if r.sent == 0 or (r.down and not coasting) or r.done:
+            # Standing for good, or with nothing more to drive: only its spot (no rows: a robot
+            # parked at a row's end does not hold the rows beside it).
+            return Point(r.pos), []
+        # A robot just stopped by a failsafe still brakes along its path: its claim stays.
+        end = r.sent - 1
+        pts = [r.pos, p.point_at(r.seg, r.s), *p.points[r.seg + 1 : end + 1]]
+        lanes = [ln for ln in p.lanes[r.seg : end] if ln is not None]
+        uniq = [pts[0]]
+        for q in pts[1:]:
+            if math.dist(q, uniq[-1]) > 1e-9:
+                uniq.append(q)
+        geom: BaseGeometry = LineString(uniq) if len(uniq) >= 2 else Point(uniq[0])
+        # A sharp corner of a transit may be driven wide (the law's join swings out where the
+        # corner has too little room): the claim holds a disc round it.
+        wide = [
+            Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
+            for j in range(max(r.seg + 1, 1), min(end, len(p.points) - 2) + 1)
+            if TRANSIT in (p.kinds[j - 1], p.kinds[j]) and not self._drivable(p.points, j)
+        ]
+        if wide:
+            geom = shapely.union_all([geom, *wide])
+        return geom, lanes
+
+    def _drivable(self, points: Sequence[XY], j: int) -> bool:
+        """The corner planner can drive the corner at point j (it may take half of its shorter
+        leg); the planner's own test (field.turns.corner_fits)."""
+        room = 0.5 * min(math.dist(points[j - 1], points[j]), math.dist(points[j], points[j + 1]))
+        # 2 cm of slack: the planner's own transits step off by exactly min_leg (room = half).
+        return corner_fits(self.needs, math.radians(_turn_deg(points, j)), room + 0.02)
+
+    def _conflicts(
+        self,
+        me: str,
+        geom: BaseGeometry,
+        lanes: list[tuple[float, float, float]],
+        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
+    ) -> set[str]:
+        # Rows nearer than the clearance are neighbours too: two robots on them could not pass.
+        near = max(1.5 * self.work.width_m, self.params.clearance_m)
+        hit: set[str] = set()
+        for other, (g, ol) in claims.items():
+            if other == me:
+                continue
+            if shapely.distance(geom, g) < self.params.clearance_m:
+                hit.add(other)
+                continue
+            for lane, a0, a1 in lanes:
+                if any(abs(lane - l2) < near and min(a1, b1) > max(a0, b0) for l2, b0, b1 in ol):
+                    hit.add(other)
+                    break
+        return hit
+
+    def _grant(
+        self,
+        t_s: float,
+        r: _Robot,
+        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
+    ) -> Command | None:
+        p, prm = r.path, self.params
+        n = len(p.points)
+        standing = abs(r.v) < prm.standing_mps
+        if r.sent >= n:
+            return None
+        if r.sent > 0 and r.grant_end_s - r.s >= prm.lookahead_m:
+            return None
+        need = r.s + prm.lookahead_m + prm.piece_m
+        h = max(r.sent, 1)
+        while h < n - 1 and not (p.holdable[h] and p.cum[h] >= need):
+            h += 1
+        old = r.sent
+        r.sent = h + 1
+        geom, lanes = self._claim(r)
+        blockers = self._conflicts(r.name, geom, lanes, claims)
+        if blockers:
+            r.sent = old
+            r.blocked_by = blockers
+            if old > 0 and standing and r.grant_end_s - r.s < 0.5:
+                if r.held_since is None:
+                    r.held_since = t_s
+                    r.holds += 1
+                elif t_s - r.held_since >= prm.stall_s and self._static(blockers):
+                    # Robots that will not move, and in a mutual wait the robot whose name sorts
+                    # first: the other one (this one) yields, its work cut round it.
+                    permanent = {
+                        b
+                        for b in blockers
+                        if self.robots[b].down
+                        or self.robots[b].done
+                        or (r.name in self.robots[b].blocked_by and r.name > b)
+                    }
+                    if permanent:
+                        self._detour(r, permanent)
+                    r.hold_time_s += t_s - r.held_since
+                    r.held_since = t_s
+            return None
+        if r.held_since is not None:
+            r.hold_time_s += t_s - r.held_since
+            r.held_since = None
+        r.blocked_by = set()
+        first = not r.started
+        r.started = True
+        # The route's first waypoint is the robot's own start: the first grant sends it too.
+        pts = tuple(p.points[old : h + 1])
+        return Command(r.name, pts, auto=first or standing)
+
+    def _park(self, r: _Robot) -> None:
+        """A robot whose work is done leaves the others' way: to the spot (its own rows'
+        midpoints, the outer headland pass every piece_m, or where it is) farthest from the work
+        the others still have and from where the others stand or park."""
+        r.parked = True
+        others = [o for o in self.robots.values() if o is not r]
+        ahead: list[BaseGeometry] = []
+        for o in others:
+            if o.down or o.done:
+                ahead.append(Point(o.pos if not o.parked else o.path.end))
+                continue
+            pts = [o.pos, *o.path.points[o.seg + 1 :]]
+            ahead.append(LineString(pts) if len(pts) >= 2 else Point(pts[0]))
+        if not ahead:
+            return
+        rest = shapely.union_all(ahead)
+        cands: list[XY] = [r.pos]
+        for t, _, _ in r.spans:
+            if t.kind != ARC_TASK and len(t.points) >= 2:
+                a, b = t.points[0], t.points[-1]
+                cands.append(((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0))
+        if self.plan.headlands:
+            ring = LineString(self.plan.headlands[0])
+            k = max(1, int(ring.length / self.params.piece_m))
+            for i in range(k):
+                q = ring.interpolate(ring.length * i / k)
+                cands.append((q.x, q.y))
+        score = [float(shapely.distance(Point(c), rest)) for c in cands]
+        best = max(range(len(cands)), key=lambda i: (score[i], -i))
+        want = self.params.clearance_m + self.params.margin_m
+        if score[0] >= want:
+            return
+        if score[best] < want:
+            # Nowhere in the field is clear of the others' work: just outside the boundary,
+            # beyond the body's reach (its body then counts in outside_m2).
+            ext = self.plan.field.exterior
+            off = self.needs.body_reach_m + 0.3
+            k = max(1, int(ext.length / self.params.piece_m))
+            outside = self.plan.field.buffer(off, quad_segs=4).exterior
+            for i in range(k):
+                at = ext.interpolate(ext.length * i / k)
+                far = outside.interpolate(outside.project(at))
+                cands.append((far.x, far.y))
+                score.append(float(shapely.distance(far, rest)))
+            best = max(range(len(cands)), key=lambda i: (score[i], -i))
+        if score[best] <= score[0] + 1e-6:
+            return
+        task = Task(-1, "park", (cands[best], cands[best]), (TRANSIT,), 0.0)
+        p = r.path
+        for spot in self._transit(p, task):
+            p.add(spot, TRANSIT, None, -1, 1)
+        p.finish()
+
+    def _in_convoy(self, r: _Robot) -> bool:
+        """The robot is up and has headland work (phase 0) ahead of it."""
+        if r.down:
+            return False
+        ph = r.path.phase
+        last = max((i for i, v in enumerate(ph) if v == 0), default=-1)
+        return last >= 0 and r.s < r.path.cum[last + 1] - 0.3
+
+    def _static(self, names: set[str]) -> bool:
+        """Claims that will not move by themselves: robots down, finished or held."""
+        for n in names:
+            o = self.robots[n]
+            if not (o.down or o.done or o.held_since is not None):
+                return False
+        return True
+
+    def _rebuild(self, r: _Robot, g: int, tasks: list[Task]) -> None:
+        """Keep the path up to point g, then the given tasks."""
+        p = r.path
+        kept = []
+        for t, i0, i1 in r.spans:
+            if i1 <= g:
+                kept.append((t, i0, i1))
+            elif i0 < g:
+                kept.append((t, i0, g))
+        p.truncate(g + 1)
+        r.spans = kept
+        for t in tasks:
+            self._append_task(r, t)
+        p.finish()
+
+    def _detour(self, r: _Robot, blockers: set[str]) -> None:
+        """Leave out of the robot's remaining work what lies within reach of robots that will not
+        move (down or finished): its tasks are cut round their spots (the parts cut are dropped,
+        `dropped_m`) and joined again by transits that keep clear of them."""
+        for b in blockers:
+            # Where it stands now: a robot stopped by a failsafe coasts on after it is reported.
+            self._obstacles[b] = self.robots[b].pos
+        spots = [self._obstacles[b] for b in blockers]
+        self._space = self._make_space()
+        g = r.sent - 1
+        tail, lost = _cut_tasks(_tail_from(r, g), spots, self._keep_out_m + CUT_EXTRA_M)
+        self.dropped_m += lost
+        self._rebuild(r, g, tail)
+
+    @property
+    def _keep_out_m(self) -> float:
+        """How near a robot that will not move (or is yielded to) a moving one may come (m):
+        the clearance, as between any two claims."""
+        return self.params.clearance_m
+
+    def _reassign(self, dead: _Robot) -> None:
+        """A robot down for good: its spot becomes an obstacle; its remaining work is split by
+        time among the others, the nearest robot taking the first share."""
+        self._obstacles[dead.name] = dead.pos
+        self._space = self._make_space()
+        orphans, lost = _cut_tasks(
+            _tail_tasks(dead, dead.seg, dead.pos), [dead.pos], self._keep_out_m + CUT_EXTRA_M
+        )
+        self.dropped_m += lost
+        alive = [r for r in self.robots.values() if not r.down]
+        if not orphans or not alive:
+            return
+        self.reassigned_rows += sum(1 for t in orphans if t.kind != ARC_TASK)
+        cuts = _split_by([t.est_s for t in orphans], len(alive))
+        groups = [orphans[cuts[k] : cuts[k + 1]] for k in range(len(alive))]
+        taken: set[str] = set()
+        for grp in groups:
+            if not grp:
+                continue
+            r = min(
+                (a for a in alive if a.name not in taken),
+                key=lambda a: math.dist(a.path.end, grp[0].points[0]),
+            )
+            taken.add(r.name)
+            for t in grp:
+                self._append_task(r, t)
+            r.path.finish()
+
+    # --- figures --------------------------------------------------------------------------
+    def holds(self) -> tuple[int, float]:
+        return (
+            sum(r.holds for r in self.robots.values()),
+            sum(r.hold_time_s for r in self.robots.values()),
+        )
+
+
+def _reversed(t: Task) -> Task:
+    return Task(t.id, t.kind, t.points[::-1], t.kinds[::-1], t.est_s, t.lane_m, t.along_m)
+
+
+def _turn_deg(points: Sequence[XY], j: int) -> float:
+    """How far the path turns at point j (deg)."""
+    a, b, c = points[j - 1], points[j], points[j + 1]
+    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+    return abs(math.degrees(math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))))
+
+
+def _on_line(q: XY, a: XY, b: XY, tol_m: float = 0.05) -> bool:
+    """q lies on the line through a and b, behind a (a row's extension backwards)."""
+    d = math.dist(a, b)
+    if d <= 0:
+        return False
+    ux, uy = (b[0] - a[0]) / d, (b[1] - a[1]) / d
+    along = (q[0] - a[0]) * ux + (q[1] - a[1]) * uy
+    across = -(q[0] - a[0]) * uy + (q[1] - a[1]) * ux
+    return along <= 0.0 and abs(across) <= tol_m
+
+
+def _cut_tasks(
+    tasks: Sequence[Task], spots: Sequence[XY], radius: float
+) -> tuple[list[Task], float]:
+    """The tasks without what lies within `radius` of the spots: each cut into the pieces left
+    (pieces under 1 m are dropped too), and the length dropped."""
+    if not spots:
+        return list(tasks), 0.0
+    keep_out = shapely.union_all([Point(q).buffer(radius, quad_segs=8) for q in spots])
+    out: list[Task] = []
+    lost = 0.0
+    for t in tasks:
+        line = LineString(t.points)
+        if line.distance(keep_out) >= 1e-9:
+            out.append(t)
+            continue
+        left = line.difference(keep_out)
+        parts = [g for g in getattr(left, "geoms", [left]) if isinstance(g, LineString)]
+        kept = 0.0
+        for part in sorted(parts, key=lambda g: line.project(Point(g.coords[0]))):
+            if part.length < 1.0:
+                continue
+            pts = tuple((float(x), float(y)) for x, y, *_ in part.coords)
+            kinds = tuple(_kind_at(t, line, pts[i], pts[i + 1]) for i in range(len(pts) - 1))
+            est = t.est_s * part.length / max(line.length, 1e-9)
+            out.append(Task(t.id, t.kind, pts, kinds, est, t.lane_m, t.along_m))
+            kept += part.length
+        lost += line.length - kept
+    return out, lost
+
+
+def _kind_at(t: Task, line: LineString, a: XY, b: XY) -> str:
+    """The kind of the task's segment under the middle of a piece's segment."""
+    mid = Point((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
+    s = line.project(mid)
+    acc = 0.0
+    for i in range(len(t.points) - 1):
+        acc += math.dist(t.points[i], t.points[i + 1])
+        if s <= acc + 1e-9:
+            return t.kinds[i]
+    return t.kinds[-1]
+
+
+def _loop_points(loop: LineString, a: float, b: float) -> list[XY]:
+    """Points of a closed loop from arc length a to b (wrapping), every few metres."""
+    c = loop.length
+    n = max(1, math.ceil((b - a) / 3.0))
+    out = []
+    for i in range(1, n + 1):
+        q = loop.interpolate((a + (b - a) * i / n) % c)
+        out.append((float(q.x), float(q.y)))
+    return out
+
+
+def _tail_from(r: _Robot, g: int) -> list[Task]:
+    """The work on a robot's path after point g, as tasks (the one under way cut at g)."""
+    out: list[Task] = []
+    p = r.path
+    for t, i0, i1 in r.spans:
+        if i1 <= g:
+            continue
+        if i0 >= g:
+            out.append(t)
+            continue
+        pts = tuple(p.points[g : i1 + 1])
+        left = p.cum[i1] - p.cum[g]
+        if len(pts) >= 2 and left > 0.5:
+            est = t.est_s * left / max(t.length_m, 1e-9)
+            out.append(Task(t.id, t.kind, pts, tuple(p.kinds[g:i1]), est, t.lane_m, t.along_m))
+    return out
+
+
+def _tail_tasks(r: _Robot, seg: int, pos: XY) -> list[Task]:
+    """The work left on a robot's path from segment `seg` on, as tasks: whole tasks not begun,
+    and the rest of the one under way (from the robot's projection on)."""
+    out: list[Task] = []
+    p = r.path
+    for t, i0, i1 in r.spans:
+        if i1 <= seg:
+            continue
+        if i0 >= seg + 1:
+            out.append(t)
+            continue
+        pts = [p.point_at(seg, r.s), *p.points[seg + 1 : i1 + 1]]
+        kinds = p.kinds[seg:i1]
+        left = p.cum[i1] - r.s
+        if len(pts) >= 2 and left > 1.0:
+            out.append(
+                Task(
+                    t.id,
+                    t.kind,
+                    tuple(pts),
+                    tuple(kinds),
+                    t.est_s * left / max(t.length_m, 1e-9),
+                    t.lane_m,
+                    t.along_m,
+                )
+            )
+    return out
+
+
+__all__ = ["Command", "FleetParams", "RobotState", "Supervisor"]
