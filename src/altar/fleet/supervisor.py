@@ -655,7 +655,12 @@ def _cut_tasks(
             out.append(t)
             continue
         left = line.difference(keep_out)
-        parts = [g for g in getattr(left, "geoms", [left]) if isinstance(g, LineString)]
+        # A task wholly inside the keep-out leaves an empty line, which has no first point.
+        parts = [
+            g
+            for g in getattr(left, "geoms", [left])
+            if isinstance(g, LineString) and not g.is_empty
+        ]
         kept = 0.0
         for part in sorted(parts, key=lambda g: line.project(Point(g.coords[0]))):
             if part.length < 1.0:
