@@ -41,7 +41,7 @@ SHELL_MODULES := src/altar/runtime src/altar/server.py src/altar/client.py src/a
         src/altar/mavlink src/altar/rtk \
         src/altar/recorder
 
-SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py src/altar/cli/mcc_cmd.py \
+SHELL_MODULES += src/altar/fieldwork src/altar/cli/field_cmd.py src/altar/cli/logsetup.py src/altar/cli/mcc_cmd.py \
         src/altar/cli/dashboard_cmd.py
 
 # The world as its own process (altar world) and the fault injection of issue 16.

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from altar.cli.argtypes import directory, existing_file, non_negative_float, output_file
+from altar.cli.logsetup import configure_logging
 from altar.runtime.state_store import CALIBRATION_FILE, LOGS_DIR
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
@@ -409,15 +410,7 @@ def record_options(args: argparse.Namespace, config_path: Path | None) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    logging.basicConfig(
-        level=logging.DEBUG
-        if args.verbose > 1
-        else logging.INFO
-        if args.verbose
-        else logging.WARNING,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
+    configure_logging(args.verbose)
     try:
         record = record_options(args, Path(args.config) if args.config else None)
     except (ValueError, OSError) as e:
