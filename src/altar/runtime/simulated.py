@@ -178,6 +178,7 @@ class SimulatedRobot:
             tmp / "gps",
             utc_at_t0_s=self._gps_epoch,
             rtcm_timeout_s=sc.sensors.rtcm_timeout_s,
+            true_time_s=lambda: self.world.t,
         )
         self.compass_emulator = CompassEmulator(self.world, tmp / "compass")
         self.base_emulator = RobuboxEmulator(

@@ -198,14 +198,18 @@ class Mb100Device:
             self.utc_at_t0_s = p.utc_at_t0_s
         self.outputs = {"POS": _Output(p.pos_interval_s), "GGA": _Output(p.gga_interval_s)}
 
-    def receive(self, data: bytes) -> bytes:
-        """Bytes from the host → the board's replies."""
+    def receive(self, data: bytes, t_now_s: float | None = None) -> bytes:
+        """Bytes from the host → the board's replies. `t_now_s`: the true time they arrive
+        (without it, the time of the latest fix: up to a fix period early, so the board fell to
+        float up to 50 ms before its timeout after the last correction)."""
         if self.rtcm_timeout_s is not None:
             for f in self.rtcm.feed(data):
                 if f.gives_fix:
-                    # Received "now": the time of the latest fix (the board's clock is its fixes).
-                    last = self._last_fix
-                    self.last_rtcm_t_s = last.t_fix_s if last is not None else 0.0
+                    if t_now_s is not None:
+                        self.last_rtcm_t_s = t_now_s
+                    else:
+                        last = self._last_fix
+                        self.last_rtcm_t_s = last.t_fix_s if last is not None else 0.0
         out = b""
         for ev in self._framer.feed(data):
             if isinstance(ev, Frame):
@@ -388,16 +392,20 @@ class GpsEmulator(PtyEmulator):
         poll_s: float = 0.005,
         utc_at_t0_s: Callable[[], float] | None = None,
         rtcm_timeout_s: float | None = None,
+        true_time_s: Callable[[], float] | None = None,
     ) -> None:
         super().__init__(link_path, poll_s)
         self.source = source
+        #: The world's true time, when the board should date what it receives by it.
+        self._true_time_s = true_time_s
         self.device = Mb100Device(params or Mb100Params(), rtcm_timeout_s=rtcm_timeout_s)
         self._utc_at_t0_s = utc_at_t0_s
         #: Fault switch: every RTK-fixed solution is reported as RTK float (mode 2).
         self.force_float = False
 
     def respond(self, data: bytes) -> bytes:
-        return self.device.receive(data)
+        t = self._true_time_s() if self._true_time_s is not None else None
+        return self.device.receive(data, t)
 
     def produce(self) -> bytes:
         fixes = self.source.pop_gps()

@@ -129,6 +129,7 @@ class WorldHost:
             self.directory / "gps",
             params,
             rtcm_timeout_s=scenario.sensors.rtcm_timeout_s,
+            true_time_s=lambda: self.world.t,
         )
         self.compass = CompassEmulator(self.world, self.directory / "compass")
         self.base = RobuboxEmulator(
