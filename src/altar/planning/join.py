@@ -33,7 +33,7 @@ _INTERCEPTS_DEG: tuple[float, ...] = (1.0, 2.0, 3.5, 5.0, 7.5, 10.0, 14.0, 19.0,
 _INTERCEPTS_DEG += (40.0, 50.0, 60.0, 72.0, 85.0, 100.0, 115.0, 130.0, 145.0, 160.0, 172.0)
 _INTERCEPTS_RAD = tuple(sg * math.radians(d) for d in _INTERCEPTS_DEG for sg in (1.0, -1.0))
 
-#: A candidate's rank, lowest first: (late, excursion flag, excursion, steep last turn) in an
+#: A candidate's rank, lowest first: (late, excursion to the cm, steep last turn) in an
 #: order that depends on whether the vehicle has joined already, then its length or time.
 _Key = tuple[float, ...]
 
@@ -103,11 +103,6 @@ def _turn_samples(turn: float, kappa: float, clothoid: float, heading: float) ->
     ws = [s * x + c * y for x, y in zip(shape.xs, shape.ys, strict=True)]
     hs = [heading + (1.0 if turn >= 0 else -1.0) * abs(t) for t in shape.th]
     return us, ws, hs, shape.total
-
-
-def _rot(dx: float, dy: float, h: float) -> tuple[float, float]:
-    c, s = math.cos(h), math.sin(h)
-    return c * dx - s * dy, s * dx + c * dy
 
 
 def _excursion(
@@ -213,7 +208,7 @@ def _search(
                 # Excursions equal to the centimetre tie (a start on the line facing across
                 # makes every path cross it alike): then the shortest wins, not the shallowest
                 # intercept, which would creep back to the line over metres.
-                excursion = (1 if bad > 0.0 else 0, _quantise(bad), steep)
+                excursion = (_quantise(bad), steep)
                 # Joined already, a late end no longer means a segment never acquired: a
                 # small excursion beats a loop that ends in time.
                 key = (*excursion, late) if joined else (late, *excursion)
