@@ -39,6 +39,7 @@ def _time(fn: object) -> float:
     from altar.field import headland
 
     headland._SAMPLES.clear()  # every run starts cold
+    headland._CUTS.clear()
     t0 = time.perf_counter()
     fn()  # type: ignore[operator]
     return time.perf_counter() - t0

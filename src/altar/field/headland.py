@@ -4,13 +4,23 @@ entered, so that every transit onto a ring turns gently and its corners are driv
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
+from shapely.prepared import PreparedGeometry, prep
 
-from altar.field.space import HEADLAND, TRANSIT, XY, RouteBuilder, TransitSpace, misfits
-from altar.field.turns import TurnNeeds, corner_room_array
+from altar.field.space import (
+    HEADLAND,
+    MIN_WAYPOINT_GAP_M,
+    TRANSIT,
+    XY,
+    RouteBuilder,
+    TransitSpace,
+    misfits,
+)
+from altar.field.turns import TurnNeeds, corner_room_array, corner_room_m
 
 #: Headland rings drop vertices while the ring moves less than this (m): a boundary's many small
 #: vertices make many short legs with corners the law cannot plan. Well within the corner
@@ -21,6 +31,11 @@ PENALTY_M = 1000.0
 #: A mitred corner may come this much nearer the boundary than its pass (m): the vehicle cuts
 #: the corner inwards anyway, and the corner sweep's margin covers the rest.
 MITRE_SLACK_M = 0.1
+#: A corner the corner planner cannot drive is cut by chords between points of the ring at most
+#: this many `min_leg`s before and after it (room for a few drivable corners), every
+#: TIP_CUT_STEP_M (m) and at each vertex.
+TIP_CUT_REACH_LEGS = 3.0
+TIP_CUT_STEP_M = 0.25
 
 
 def mitre_short_legs(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
@@ -53,6 +68,183 @@ def mitre_short_legs(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineS
     return LineString([*pts, pts[0]])
 
 
+def cut_tips(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
+    """Cut each corner the corner planner cannot drive by a few chords across it.
+
+    What mitring leaves are sharp tips: corners that turn by a lot within a metre or two of ring
+    (a field's tip, a short boundary edge there), whose mitre point lies beyond the pass's offset.
+    With no corner it can plan, the law hands over to its join, which may loop and swing the body
+    out of the field. Chords between points of the ring near such a corner lie inside the ring
+    where it turns towards the field, so the body is no nearer the boundary there. Of the
+    polylines through ring points (every TIP_CUT_STEP_M and each vertex, within
+    TIP_CUT_REACH_LEGS · min_leg of the corner) whose chords stay inside `keep` and whose
+    corners, and the ring corners next to them, are all drivable, the one cutting off the least
+    area wins: that area is left to the implement's reach and the passes inside, so the cut
+    follows the tip as closely as the vehicle can. A corner no such polyline fixes is left as it
+    is.
+    """
+    key = (ring.wkb, keep.wkb, needs)
+    got = _CUTS.get(key)
+    if got is not None:
+        return got
+    fence = prep(keep)
+    pts = [(float(x), float(y)) for x, y in ring.coords[:-1]]
+    tried: set[XY] = set()
+    while len(pts) > 3:
+        n = len(pts)
+        bad = [
+            i
+            for i in range(n)
+            if pts[i] not in tried and not _drivable(needs, pts[i - 1], pts[i], pts[(i + 1) % n])
+        ]
+        if not bad:
+            break
+        cut = _least_cut(pts, bad[0], fence, needs)
+        if cut is None:
+            tried.add(pts[bad[0]])
+        else:
+            pts = cut
+    out = LineString([*pts, pts[0]])
+    if len(_CUTS) > 256:
+        _CUTS.clear()
+    _CUTS[key] = out
+    return out
+
+
+_CUTS: dict[tuple[bytes, bytes, TurnNeeds], LineString] = {}
+
+
+def _drivable(needs: TurnNeeds, a: XY, b: XY, c: XY) -> bool:
+    return misfits(needs, [a, b, c]) == 0
+
+
+@dataclass(frozen=True, slots=True)
+class _Node:
+    """A point of the ring: a vertex (before = vertex - 1, after = vertex + 1) or a point on the
+    leg from `before` to `after`; indices unrolled round vertex i (taken modulo n)."""
+
+    xy: XY
+    before: int
+    after: int
+    vertex: int | None
+
+
+def _window(pts: list[XY], i: int, reach: float) -> list[_Node]:
+    """Ring points within `reach` (m, along the ring) of vertex i, in ring order."""
+    n = len(pts)
+    sides: list[list[_Node]] = []
+    for step in (-1, 1):
+        side: list[_Node] = []
+        done = 0.0
+        j = i
+        while done <= reach:
+            k = j + step
+            a, b = pts[j % n], pts[k % n]
+            leg = math.dist(a, b)
+            s = math.floor(done / TIP_CUT_STEP_M + 1.0) * TIP_CUT_STEP_M
+            while s < done + leg and s <= reach:
+                f = (s - done) / leg
+                xy = (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+                side.append(_Node(xy, min(j, k), max(j, k), None))
+                s += TIP_CUT_STEP_M
+            done += leg
+            if abs(k - i) > (n - 3) // 2:  # keep at least 2 vertices of the ring
+                break
+            side.append(_Node(b, k - 1, k + 1, k))
+            j = k
+        sides.append(side)
+    return [*sides[0][::-1], _Node(pts[i], i - 1, i + 1, i), *sides[1]]
+
+
+def _least_cut(
+    pts: list[XY], i: int, fence: PreparedGeometry[Polygon], needs: TurnNeeds
+) -> list[XY] | None:
+    """The ring with the least-area drivable polyline across vertex i (see cut_tips), or None:
+    a shortest-path search over pairs of consecutive points (a corner depends on both)."""
+    n = len(pts)
+    nodes = _window(pts, i, TIP_CUT_REACH_LEGS * needs.min_leg_m)
+    m = len(nodes)
+    mid = next(k for k, nd in enumerate(nodes) if nd.vertex == i)
+    gap = MIN_WAYPOINT_GAP_M
+
+    def at(j: int) -> XY:
+        return pts[j % n]
+
+    areas: dict[tuple[int, int], float] = {}
+
+    def area(y: int, z: int) -> float:  # between the chord y-z and the ring
+        got = areas.get((y, z))
+        if got is None:
+            a, b = nodes[y], nodes[z]
+            first = a.vertex + 1 if a.vertex is not None else a.after
+            last = b.vertex - 1 if b.vertex is not None else b.before
+            got = abs(_area([a.xy, *(at(j) for j in range(first, last + 1)), b.xy]))
+            areas[(y, z)] = got
+        return got
+
+    chord_ok: dict[tuple[int, int], bool] = {}
+
+    def chord(y: int, z: int) -> bool:
+        got = chord_ok.get((y, z))
+        if got is None:
+            a, b = nodes[y].xy, nodes[z].xy
+            got = math.dist(a, b) >= gap and bool(fence.contains(LineString([a, b])))
+            chord_ok[(y, z)] = got
+        return got
+
+    # State (x, y): the path's last two points, x = -1 for the ring point before the start. A
+    # path from node a to node b keeps the ring up to a.before and from b.after on.
+    cost: dict[tuple[int, int], float] = {}
+    back: dict[tuple[int, int], tuple[int, int] | None] = {}
+    for y in range(mid + 1):
+        nd = nodes[y]
+        if nd.vertex is None:
+            u = nd.before
+            if math.dist(at(u), nd.xy) < gap or not _drivable(needs, at(u - 1), at(u), nd.xy):
+                continue
+        cost[(-1, y)] = 0.0
+        back[(-1, y)] = None
+    best: tuple[float, tuple[int, int]] | None = None
+    for y in range(m):
+        for x in [x for x in range(-1, y) if (x, y) in cost]:
+            c = cost[(x, y)]
+            py = nodes[y].xy
+            px = at(nodes[y].before) if x < 0 else nodes[x].xy
+            if y >= mid and (x >= 0 or y > mid or nodes[y].vertex is None):
+                v = nodes[y].after
+                end_ok = _drivable(needs, px, py, at(v)) and (
+                    nodes[y].vertex is not None
+                    or (math.dist(py, at(v)) >= gap and _drivable(needs, py, at(v), at(v + 1)))
+                )
+                if end_ok and (best is None or c < best[0]):
+                    best = (c, (x, y))
+            for z in range(y + 1, m):
+                nc = c + area(y, z)
+                if (best is not None and nc >= best[0]) or nc >= cost.get((y, z), math.inf):
+                    continue
+                if chord(y, z) and _drivable(needs, px, py, nodes[z].xy):
+                    cost[(y, z)] = nc
+                    back[(y, z)] = (x, y)
+    if best is None:
+        return None
+    path: list[int] = []
+    state: tuple[int, int] | None = best[1]
+    while state is not None:
+        path.append(state[1])
+        state = back[state]
+    path.reverse()
+    start, end = nodes[path[0]], nodes[path[-1]]
+    kept = [at(end.after + j) for j in range((start.before - end.after) % n + 1)]
+    return [*kept, *(nodes[k].xy for k in path)]
+
+
+def _area(poly: list[XY]) -> float:
+    """Signed area (shoelace) of a closed polygon given by its vertices."""
+    return 0.5 * sum(
+        a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, [*poly[1:], poly[0]], strict=True)
+    )
+
+
 def _intersect(a: XY, b: XY, c: XY, d: XY) -> XY | None:
     """Where line a-b meets line c-d (None if they are nearly parallel)."""
     rx, ry = b[0] - a[0], b[1] - a[1]
@@ -65,9 +257,17 @@ def _intersect(a: XY, b: XY, c: XY, d: XY) -> XY | None:
 
 
 def ring_points(
-    ring: LineString, start: XY, extra_m: float, step_back: bool, min_tail_m: float = 0.0
+    ring: LineString,
+    start: XY,
+    extra_m: float,
+    step_back: bool,
+    min_tail_m: float = 0.0,
+    needs: TurnNeeds | None = None,
 ) -> list[XY]:
-    """A closed ring as waypoints from its point nearest `start`, once round plus extra_m."""
+    """A closed ring as waypoints from its point nearest `start`, once round plus extra_m.
+
+    The last leg after a vertex is at least `min_tail_m` long and, given `needs`, long enough
+    for that vertex's corner (else the ring runs on further, or stops at the vertex)."""
     coords = [(float(x), float(y)) for x, y in ring.coords]
     if step_back:
         coords = coords[::-1]
@@ -84,6 +284,17 @@ def ring_points(
     vertex = [float(c) + lap for lap in (0.0, length) for c in cum[1:]]
     before = max((v for v in vertex if v <= end), default=end)
     after = min((v for v in vertex if v > end), default=math.inf)
+    if needs is not None and before < end:
+        # The corner at that vertex takes up to half the tail (turns.corner_room_m).
+        kb = vertex.index(before)
+        n_legs = len(coords) - 1
+        at = coords[kb % n_legs + 1]
+        came = coords[kb % n_legs]
+        goes = coords[(kb + 1) % n_legs + 1]
+        h1 = math.atan2(at[1] - came[1], at[0] - came[0])
+        h2 = math.atan2(goes[1] - at[1], goes[0] - at[0])
+        turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+        min_tail_m = max(min_tail_m, 2.0 * corner_room_m(needs, turn))
     if end - before < min_tail_m:
         end = min(before + min_tail_m, after - 1e-3) if after - before > min_tail_m else before
     lap = 0.0
@@ -100,14 +311,17 @@ def ring_points(
         lap += length
 
 
-_RingSamples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_RingSamples = tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]
 _SAMPLES: dict[bytes, _RingSamples] = {}
 
 
 def ring_samples(ring: LineString) -> _RingSamples:
     """Candidate entries every 0.5 m round a ring: points, the ring's direction of travel just
-    after each, either way (not across a vertex behind), and the room to the next vertex either
-    way. Memoised by geometry (a plan asks again for every ring it has not yet run)."""
+    after each, either way (not across a vertex behind), the room to the next vertex either way
+    and how far the ring turns there (rad). Memoised by geometry (a plan asks again for every
+    ring it has not yet run)."""
     key = ring.wkb
     got = _SAMPLES.get(key)
     if got is not None:
@@ -122,7 +336,14 @@ def ring_samples(ring: LineString) -> _RingSamples:
     k = np.searchsorted(verts, s, side="right")
     gap_fwd = verts[np.minimum(k, len(verts) - 1)] - s
     gap_back = s - verts[np.maximum(k - 1, 0)]
-    got = (pts, ahead, behind, gap_fwd, gap_back)
+    xy = np.asarray(ring.coords[:-1])
+    heading = np.arctan2(*(np.roll(xy, -1, axis=0) - xy).T[::-1])  # leg m: vertex m -> m + 1
+    d_h = heading - np.roll(heading, 1)
+    turn = np.abs(np.arctan2(np.sin(d_h), np.cos(d_h)))  # at vertex m
+    nv = len(xy)
+    turn_fwd = turn[np.minimum(k, nv) % nv]
+    turn_back = turn[np.maximum(k - 1, 0) % nv]
+    got = (pts, ahead, behind, gap_fwd, gap_back, turn_fwd, turn_back)
     if len(_SAMPLES) > 256:
         _SAMPLES.clear()
     _SAMPLES[key] = got
@@ -136,7 +357,8 @@ def ring_entry(
 
     The transit from here should turn by at most 90° at both ends (a sharper turn would leave the
     row early and skip its end), be at least `min_leg` long, leave `min_leg` before the ring's
-    next vertex, and both its corners should be drivable by the corner planner. Cost: the
+    next vertex (and room for that vertex's corner), and both its corners should be drivable by
+    the corner planner. Cost: the
     transit's length plus 2 m per radian turned plus PENALTY_M per rule broken; candidates every
     0.5 m along the ring.
     """
@@ -145,7 +367,7 @@ def ring_entry(
     prev = b.points[-2] if len(b.points) >= 2 else None
     ux, uy = (here[0] - prev[0], here[1] - prev[1]) if prev is not None else (0.0, 0.0)
     last_leg = math.hypot(ux, uy)
-    pts, ahead, behind, gap_fwd, gap_back = ring_samples(ring)
+    pts, ahead, behind, gap_fwd, gap_back, turn_fwd, turn_back = ring_samples(ring)
     n = len(pts)
     t = pts - np.asarray(here)
     d = np.hypot(t[:, 0], t[:, 1])
@@ -164,12 +386,14 @@ def ring_entry(
     for back in (False, True):
         turn2 = np.arccos(np.clip(cos2[back], -1.0, 1.0))
         gap = gap_back if back else gap_fwd
+        # The ring's next corner takes up to half of what is left of the leg entered.
+        need_next = 2.0 * corner_room_array(needs, turn_back if back else turn_fwd)
         room1 = 0.5 * np.minimum(d, last_leg)
         room2 = 0.5 * np.minimum(d, gap)
         # Soft rules, so some entry is always chosen: each broken one costs PENALTY_M.
         broken = (
             (d < min_leg).astype(int)
-            + (gap < min_leg)
+            + (gap < np.maximum(min_leg, need_next - 1e-9))
             + (turn1 > math.pi / 2 + 1e-6)
             + (turn2 > math.pi / 2 + 1e-6)
             + (room1 < corner_room_array(needs, turn1) - 1e-9)
@@ -210,7 +434,7 @@ def run_headlands(
                     ok = isinstance(simple, LineString) and len(simple.coords) >= 4
                     ring = simple if isinstance(simple, LineString) and ok else LineString(r.coords)
                     keep = field.buffer(-(d0 + kpass * w) + MITRE_SLACK_M, quad_segs=2)
-                    todo.append(mitre_short_legs(ring, keep, needs))
+                    todo.append(cut_tips(mitre_short_legs(ring, keep, needs), keep, needs))
     last: tuple[LineString, XY, bool, int] | None = None  # the ring just run, for extending
 
     def best_entry() -> tuple[float, int, XY, bool] | None:
@@ -228,7 +452,8 @@ def run_headlands(
             kept_p, kept_k = list(b.points), list(b.kinds)
             for extra in np.arange(2.0, 30.0, 2.0):
                 b.points, b.kinds = kept_p[:-count], kept_k[:-count]
-                for p in ring_points(ring0, start0, seam + extra, back0, needs.min_leg_m)[1:]:
+                run_on = ring_points(ring0, start0, seam + extra, back0, needs.min_leg_m, needs)
+                for p in run_on[1:]:
                     b.to(p, HEADLAND)
                 e2 = best_entry()
                 if e2 is not None and e2[0] < PENALTY_M:
@@ -242,7 +467,7 @@ def run_headlands(
         else:
             ring = todo.pop(0)
             start, back = (float(ring.coords[0][0]), float(ring.coords[0][1])), False
-        pts = ring_points(ring, start, seam, back, needs.min_leg_m)
+        pts = ring_points(ring, start, seam, back, needs.min_leg_m, needs)
         rings.append(tuple(pts))
         for p in space.path(b.here, pts[0]):
             if not space.clear(b.here, p):
