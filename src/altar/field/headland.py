@@ -33,8 +33,9 @@ PENALTY_M = 1000.0
 MITRE_SLACK_M = 0.1
 #: A corner the corner planner cannot drive is cut by chords between points of the ring at most
 #: this many `min_leg`s before and after it (room for a few drivable corners), every
-#: TIP_CUT_STEP_M (m) and at each vertex.
-TIP_CUT_REACH_LEGS = 3.0
+#: TIP_CUT_STEP_M (m) and at each vertex; the nearest reach that has a cut wins (the search
+#: grows with the cube of the points).
+TIP_CUT_REACH_LEGS = (2.0, 3.0)
 TIP_CUT_STEP_M = 0.25
 
 
@@ -76,12 +77,12 @@ def cut_tips(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
     With no corner it can plan, the law hands over to its join, which may loop and swing the body
     out of the field. Chords between points of the ring near such a corner lie inside the ring
     where it turns towards the field, so the body is no nearer the boundary there. Of the
-    polylines through ring points (every TIP_CUT_STEP_M and each vertex, within
-    TIP_CUT_REACH_LEGS · min_leg of the corner) whose chords stay inside `keep` and whose
-    corners, and the ring corners next to them, are all drivable, the one cutting off the least
-    area wins: that area is left to the implement's reach and the passes inside, so the cut
-    follows the tip as closely as the vehicle can. A corner no such polyline fixes is left as it
-    is.
+    polylines through ring points (every TIP_CUT_STEP_M and each vertex, within a reach of
+    TIP_CUT_REACH_LEGS · min_leg of the corner, the nearest reach first) whose chords stay inside
+    `keep` and whose corners, and the ring corners next to them, are all drivable, the one
+    cutting off the least area wins: that area is left to the implement's reach and the passes
+    inside, so the cut follows the tip as closely as the vehicle can. A corner no such polyline
+    fixes is left as it is.
     """
     key = (ring.wkb, keep.wkb, needs)
     got = _CUTS.get(key)
@@ -159,10 +160,21 @@ def _window(pts: list[XY], i: int, reach: float) -> list[_Node]:
 def _least_cut(
     pts: list[XY], i: int, fence: PreparedGeometry[Polygon], needs: TurnNeeds
 ) -> list[XY] | None:
-    """The ring with the least-area drivable polyline across vertex i (see cut_tips), or None:
-    a shortest-path search over pairs of consecutive points (a corner depends on both)."""
+    """The ring with the least-area drivable polyline across vertex i (see cut_tips), or None."""
+    for legs in TIP_CUT_REACH_LEGS:
+        cut = _least_cut_within(pts, i, fence, needs, legs * needs.min_leg_m)
+        if cut is not None:
+            return cut
+    return None
+
+
+def _least_cut_within(
+    pts: list[XY], i: int, fence: PreparedGeometry[Polygon], needs: TurnNeeds, reach: float
+) -> list[XY] | None:
+    """_least_cut with ring points within `reach` of vertex i: a shortest-path search over
+    pairs of consecutive points (a corner depends on both)."""
     n = len(pts)
-    nodes = _window(pts, i, TIP_CUT_REACH_LEGS * needs.min_leg_m)
+    nodes = _window(pts, i, reach)
     m = len(nodes)
     mid = next(k for k, nd in enumerate(nodes) if nd.vertex == i)
     gap = MIN_WAYPOINT_GAP_M
