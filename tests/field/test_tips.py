@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import LineString, MultiPoint, Point, Polygon
 
 from altar.field.boundary import to_local
 from altar.field.coverage import _body_outside
-from altar.field.headland import cut_tips
+from altar.field.headland import TIP_CUT_REACH_LEGS, cut_tips
 from altar.field.plan import FieldPlan, PlanRequest, plan_field
 from altar.field.space import HEADLAND, XY, misfits
 from altar.field.turns import turn_needs
@@ -76,10 +76,16 @@ def test_cut_rings_stay_inside_and_on_the_ring(
     cut = cut_tips(ring, keep, NEEDS)
     pts = [(float(x), float(y)) for x, y in cut.coords[:-1]]
     assert len(_bad_corners(pts)) <= len(before)
+    if tip_deg <= 100.0:  # sharper tips leave a field too short for a drivable ring at all
+        assert _bad_corners(pts) == []
     assert keep.buffer(1e-6).contains(cut)
     assert all(ring.distance(Point(p)) < 1e-6 for p in pts)
-    # The ring's own area only shrinks where a tip is cut, and by less than a tip's worth.
-    assert Polygon(ring.coords).area - Polygon(cut.coords).area < 5.0
+    # The ring changes only near the corners that were not drivable.
+    changed = Polygon(ring.coords).symmetric_difference(Polygon(cut.coords))
+    reach = max(TIP_CUT_REACH_LEGS) * NEEDS.min_leg_m + 1e-6
+    ring_pts = list(ring.coords)[:-1]
+    near = MultiPoint([ring_pts[i] for i in before]).buffer(reach)
+    assert changed.difference(near).area < 1e-6
 
 
 @pytest.fixture(scope="module")

@@ -149,7 +149,7 @@ def _window(pts: list[XY], i: int, reach: float) -> list[_Node]:
                 side.append(_Node(xy, min(j, k), max(j, k), None))
                 s += TIP_CUT_STEP_M
             done += leg
-            if abs(k - i) > (n - 3) // 2:  # keep at least 2 vertices of the ring
+            if done > reach or abs(k - i) > (n - 2) // 2:  # keep a vertex of the ring
                 break
             side.append(_Node(b, k - 1, k + 1, k))
             j = k
