@@ -76,7 +76,8 @@ def cut_tips(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
     (a field's tip, a short boundary edge there), whose mitre point lies beyond the pass's offset.
     With no corner it can plan, the law hands over to its join, which may loop and swing the body
     out of the field. Chords between points of the ring near such a corner lie inside the ring
-    where it turns towards the field, so the body is no nearer the boundary there. Of the
+    where it turns towards the field, so the body is no nearer the boundary there (and they stay
+    inside `keep`, MITRE_SLACK_M beyond the pass, where it turns away). Of the
     polylines through ring points (every TIP_CUT_STEP_M and each vertex, within a reach of
     TIP_CUT_REACH_LEGS · min_leg of the corner, the nearest reach first) whose chords stay inside
     `keep` and whose corners, and the ring corners next to them, are all drivable, the one
@@ -370,9 +371,8 @@ def ring_entry(
     The transit from here should turn by at most 90° at both ends (a sharper turn would leave the
     row early and skip its end), be at least `min_leg` long, leave `min_leg` before the ring's
     next vertex (and room for that vertex's corner), and both its corners should be drivable by
-    the corner planner. Cost: the
-    transit's length plus 2 m per radian turned plus PENALTY_M per rule broken; candidates every
-    0.5 m along the ring.
+    the corner planner. Cost: the transit's length plus 2 m per radian turned plus PENALTY_M per
+    rule broken; candidates every 0.5 m along the ring.
     """
     here = b.here
     min_leg = needs.min_leg_m
