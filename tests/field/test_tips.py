@@ -1,5 +1,6 @@
 """Sharp tips of headland rings are cut to corners the default law can drive (issue 13: the body
-went 11.7 m² outside the Estonian parcel where the law looped round three undrivable ring tips)."""
+went 11.7 m² outside the Estonian parcel where the law looped round three undrivable ring tips),
+and transits round a hole go round it, not round the field."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from altar.field.boundary import to_local
 from altar.field.coverage import _body_outside
 from altar.field.headland import TIP_CUT_REACH_LEGS, cut_tips
 from altar.field.plan import FieldPlan, PlanRequest, plan_field
-from altar.field.space import HEADLAND, XY, misfits
+from altar.field.space import HEADLAND, XY, TransitSpace, misfits
 from altar.field.turns import turn_needs
 from altar.fieldwork.files import read_field
 from altar.sim.run import simulate
@@ -141,3 +142,18 @@ def test_driving_the_estonian_tips_keeps_the_body_inside(ee_plan: FieldPlan) -> 
         xs, ys, hs = (np.asarray(v) for v in (tr.x, tr.y, tr.heading))
         assert math.dist((xs[-1], ys[-1]), pts[-1]) < 0.5  # the piece was driven to its end
         assert _body_outside(ee_plan.field, xs, ys, hs, ROBUROC4).area <= 0.01
+
+
+def test_a_transit_round_a_hole_hugs_it() -> None:
+    # Round a simplified hole ring, neighbouring path nodes must see each other; before, the
+    # chords between them cut into the hole's clearance and transits went round by far corners
+    # (on the Estonian parcel at 1.0 m, a 29 m detour arriving at a ring at 125°).
+    hole = Point(50.0, 50.0).buffer(5.0, quad_segs=16)
+    field = Polygon([(0, 0), (100, 0), (100, 100), (0, 100)], [list(hole.exterior.coords)])
+    space = TransitSpace(field, NEEDS.body_reach_m, NEEDS.body_half_width_m)
+    a, b = (50.0, 42.0), (50.0, 58.0)
+    assert not space.clear(a, b)
+    path = [a, *space.path(a, b)]
+    assert all(space.clear(p, q) for p, q in itertools.pairwise(path))
+    # Half round a circle of about 5.4 m radius from 8 m out: about 23 m.
+    assert LineString(path).length < 26.0

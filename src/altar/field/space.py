@@ -22,6 +22,10 @@ TRANSIT = "transit"
 WORKING_KINDS = frozenset({ROW, HEADLAND})
 #: Waypoints closer than this to the previous one are dropped (the route merges below 0.1 m).
 MIN_WAYPOINT_GAP_M = 0.15
+#: Transit path nodes: the safe area's vertices simplified by NODE_SIMPLIFY_M, from the safe area
+#: shrunk by NODE_INSET_M (m).
+NODE_SIMPLIFY_M = 0.2
+NODE_INSET_M = 0.25
 
 
 class RouteBuilder:
@@ -53,9 +57,13 @@ class TransitSpace:
         self.safe = field.buffer(-half_width * 0.999, quad_segs=4)
         self._safe_p = prep(self.safe.buffer(1e-6))
         nodes: list[XY] = []
-        for g in getattr(self.safe, "geoms", [self.safe]):
+        # Path nodes from the safe area shrunk by more than the simplification moves a ring, so
+        # that neighbouring nodes see each other (round a hole, a chord between two simplified
+        # vertices of the safe area's own ring cuts into the hole's clearance).
+        inset = self.safe.buffer(-NODE_INSET_M, quad_segs=4)
+        for g in getattr(inset, "geoms", [inset]):
             if isinstance(g, Polygon) and not g.is_empty:
-                simple = g.simplify(0.2)
+                simple = g.simplify(NODE_SIMPLIFY_M)
                 for ring in rings_xy(simple if isinstance(simple, Polygon) else g):
                     nodes += [(float(x), float(y)) for x, y in ring[:-1]]
         self.nodes = nodes
