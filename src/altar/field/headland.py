@@ -479,9 +479,19 @@ def run_headlands(
         else:
             ring = todo.pop(0)
             start, back = (float(ring.coords[0][0]), float(ring.coords[0][1])), False
+        path = space.path(b.here, start)
+        if len(path) > 1:
+            # The entry was judged for a straight transit, but this one goes round something:
+            # enter the ring afresh from the path's last turn, which it actually arrives from.
+            via = RouteBuilder()
+            via.points = [b.here, *path[:-1]]
+            again = ring_entry(ring, via, needs)
+            if again is not None and space.clear(path[-2], again[1]):
+                _, start, back = again
+                path = [*path[:-1], start]
         pts = ring_points(ring, start, seam, back, needs.min_leg_m, needs)
         rings.append(tuple(pts))
-        for p in space.path(b.here, pts[0]):
+        for p in [*path[:-1], pts[0]]:
             if not space.clear(b.here, p):
                 problems.append("transit")
             b.to(p, TRANSIT)
