@@ -25,7 +25,16 @@ the scenario's [robot] table says. Then, in another shell:
 runs the onboard runtime against them as on hardware. The world keeps running when that robot is
 killed: the emulated base's 1 s watchdog stops the vehicle, and a robot started again with the
 same OUT.toml finds the same devices. The scenario's [faults] are injected on the world's clock
-(seconds since this process started the world). Ctrl-C or SIGTERM stops every device."""
+(seconds since this process started the world). Ctrl-C or SIGTERM stops every device.
+
+A fleet scenario ([fleet] robots = N or [[robots]] entries, docs/fleet.md) runs one world for the
+whole team: each robot its own devices (DIR/NAME/gps, DIR/NAME/compass, its own robuBOX port)
+and its own robot.toml, --robot-toml-dir DIR/NAME.toml; then one `altar robot --config
+DIR/NAME.toml` per robot. The bodies are checked against each other in the world: a contact
+(bodies overlapping) is logged and presses the robots' bumpers while they touch; on exit the
+world prints the smallest centre-to-centre distance and the number of contacts. The robots' MCC
+ports are --mcc-listen's port + k for robot k (0: any free port each). Robot-aimed [faults]: a
+robot "stop" presses its bumper for good; gps or compass "silence" mutes its device."""
 
 
 def _host_port(text: str) -> str:
@@ -51,21 +60,28 @@ def register(sub: Any) -> None:
     p.add_argument("--scenario", required=True, metavar="FILE", help="the scenario file (TOML)")
     p.add_argument(
         "--robot-toml",
-        required=True,
         metavar="OUT.toml",
-        help="where to write the robot.toml for the emulated devices",
+        help="where to write the robot.toml for the emulated devices (one-robot scenarios)",
+    )
+    p.add_argument(
+        "--robot-toml-dir",
+        metavar="DIR",
+        help="fleet scenarios: write one robot.toml per robot, DIR/NAME.toml (created if "
+        "missing)",
     )
     p.add_argument(
         "--devices",
         metavar="DIR",
-        help="directory for the pty symlinks gps and compass (default: OUT.toml's directory)",
+        help="directory for the pty symlinks gps and compass (default: OUT.toml's directory; "
+        "a fleet's: DIR/NAME/ for each robot, default the --robot-toml-dir)",
     )
     p.add_argument(
         "--base-port",
         type=_port,
         default=0,
         metavar="PORT",
-        help="UDP port of the emulated robuBOX on 127.0.0.1 (default 0: any free port)",
+        help="UDP port of the emulated robuBOX on 127.0.0.1 (default 0: any free port; a "
+        "fleet's robot k: PORT + k)",
     )
     p.add_argument(
         "--mcc-listen",
@@ -84,8 +100,33 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _is_fleet(path: str) -> bool:
+    """A scenario with [fleet] or [[robots]] (an unreadable one is left to the parser to name)."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+    return "fleet" in data or "robots" in data
+
+
 def run(args: argparse.Namespace) -> int:
     configure_logging(args.verbose)
+    if _is_fleet(args.scenario):
+        from altar.cli.world_fleet import run_fleet
+
+        return run_fleet(args)
+    if args.robot_toml_dir is not None:
+        print(
+            f"altar world: --robot-toml-dir is for fleet scenarios; {args.scenario} has no "
+            "[fleet] or [[robots]] (give --robot-toml OUT.toml)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.robot_toml is None:
+        print("altar world: --robot-toml OUT.toml is required", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as e:

@@ -149,6 +149,9 @@ class WorldHost:
             scenario.faults, self.gps, self.compass, self.base, seed=scenario.seed
         )
         self.t0_monotonic_s = 0.0
+        #: Put before the host's log lines (a fleet's world names the robot).
+        self.log_prefix = ""
+        self._stops = 0
         self._ticker: asyncio.Task[None] | None = None
 
     @property
@@ -163,32 +166,38 @@ class WorldHost:
     def base_address(self) -> tuple[str, int]:
         return self.base.address
 
-    async def start(self) -> None:
-        """Bring the three devices up and start the world's clock."""
+    async def start(self, *, clock: bool = True) -> None:
+        """Bring the three devices up and start the world's clock (`clock=False`: the caller
+        advances the world itself with `advance`, as a fleet's world does for all its robots)."""
         self.directory.mkdir(parents=True, exist_ok=True)
         await self.gps.start()
         await self.compass.start()
         await self.base.start()
         self.t0_monotonic_s = time.monotonic()
-        self._ticker = asyncio.create_task(self._tick(), name="world")
+        if clock:
+            self._ticker = asyncio.create_task(self._tick(), name="world")
+
+    def advance(self, t_s: float) -> None:
+        """Step the world to t_s (world seconds), injecting the faults as it passes them."""
+        world = self.world
+        while world.t + 0.005 <= t_s:
+            world.step()
+            self.faults.update(world.t)
+        counters = self.base.base.counters
+        if counters.watchdog_stops != self._stops:
+            self._stops = counters.watchdog_stops
+            # Warning level: the operator of a crash test wants to see the base act.
+            log.warning(
+                "%srobuBOX watchdog: no command for %.1f s at t = %.2f s, wheels stopped",
+                self.log_prefix,
+                self.base.config.base.watchdog_s,
+                world.t,
+            )
 
     async def _tick(self) -> None:
-        world, t0 = self.world, self.t0_monotonic_s
-        stops = 0
+        t0 = self.t0_monotonic_s
         while True:
-            t = time.monotonic() - t0
-            while world.t + 0.005 <= t:
-                world.step()
-                self.faults.update(world.t)
-            counters = self.base.base.counters
-            if counters.watchdog_stops != stops:
-                stops = counters.watchdog_stops
-                # Warning level: the operator of a crash test wants to see the base act.
-                log.warning(
-                    "robuBOX watchdog: no command for %.1f s at t = %.2f s, wheels stopped",
-                    self.base.config.base.watchdog_s,
-                    world.t,
-                )
+            self.advance(time.monotonic() - t0)
             await asyncio.sleep(TICK_S)
 
     def robot_toml(self, listen: str = DEFAULT_LISTEN, calibration_file: str | None = None) -> str:
