@@ -19,6 +19,7 @@ def register(sub: Any) -> None:
         description="A team of robots working one field under one supervisor (docs/fleet.md).",
     )
     fsub = p.add_subparsers(dest="fleet_command", metavar="SUBCOMMAND")
+    # sim: in one process; run: over the network, as Mission Control
     s = fsub.add_parser(
         "sim",
         help="simulate a fleet scenario: one world, N vehicles and onboard chains, the supervisor",
@@ -48,7 +49,244 @@ def register(sub: Any) -> None:
         "own colour) into DIR (created if missing)",
     )
     s.set_defaults(func=run_sim)
+    _register_run(fsub)
     p.set_defaults(func=lambda args: _no_sub(p))
+
+
+def _robot_address(text: str) -> tuple[str, str, int]:
+    """NAME=HOST:PORT."""
+    from altar.cli.argtypes import address
+
+    name, sep, rest = text.partition("=")
+    if not sep or not name or not name.replace("-", "").replace("_", "").isalnum():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not NAME=HOST:PORT (a name of letters, digits, - and _)"
+        )
+    host, port = address(rest)
+    return name, host, port
+
+
+def _register_run(fsub: Any) -> None:
+    from altar.cli.argtypes import positive_float, seconds
+    from altar.cli.field_cmd import FORMATS_HELP
+
+    r = fsub.add_parser(
+        "run",
+        help="the supervisor as a Mission Control: drive a team of robots over one field",
+        description=(
+            "Plan FIELD as `altar field plan` would, connect to every robot over the ALTAR "
+            "protocol (one connection each, mutual TLS with --tls), take control with an empty "
+            "route and drive the team with the fleet supervisor: each robot is sent its share "
+            "of the work piece by piece (Add waypoint, then Set mode 1), robots are kept apart "
+            "by the supervisor's zone reservation, and a robot whose link is lost or that "
+            "reports a failsafe stop or a restart is down: its work goes to the others. "
+            "Progress on stderr. Ctrl-C sends Abort to every robot. Exit 0 when the field is "
+            "done; 1 when the run was aborted (Ctrl-C, a command a robot refused, a robot taken "
+            "out of auto by someone else) or a robot is in auto without --force; 2 for a bad "
+            "option, field or key folder, or a robot that cannot be reached; 3 when the field "
+            "cannot be finished (every robot down, a robot that reports no position, no robot "
+            "advancing for --stall-timeout)."
+        ),
+    )
+    r.add_argument(
+        "--field", type=Path, required=True, metavar="FIELD", help=f"field file ({FORMATS_HELP})"
+    )
+    r.add_argument("--width", type=float, required=True, metavar="W", help="working width (m)")
+    r.add_argument(
+        "--headland-passes",
+        type=int,
+        metavar="N",
+        help="headland passes (default: the fewest whose turns fit inside the boundary)",
+    )
+    r.add_argument(
+        "--angle",
+        default="auto",
+        metavar="DEG|auto",
+        help="row direction, degrees clockwise from true north (default auto: fewest rows)",
+    )
+    r.add_argument(
+        "--pattern",
+        default="auto",
+        metavar="P",
+        help="boustrophedon, snake, skip:K or auto (default), as altar field plan",
+    )
+    r.add_argument("--part", type=int, metavar="N", help="which polygon of a multi-polygon file")
+    r.add_argument(
+        "--max-distance",
+        type=positive_float,
+        metavar="M",
+        help="the robots' max_waypoint_distance_m (default: robot.toml's default)",
+    )
+    r.add_argument(
+        "--robot",
+        action="append",
+        type=_robot_address,
+        required=True,
+        metavar="NAME=HOST:PORT",
+        help="a robot of the team and its MCC address (repeat for each robot)",
+    )
+    r.add_argument(
+        "--tls",
+        type=Path,
+        metavar="DIR",
+        help="mutual TLS with the key folder of `altar keys` (ca.crt + clients/NAME.*); each "
+        "robot's certificate is checked for the name altar-robot",
+    )
+    r.add_argument(
+        "--tls-name",
+        default="mcc",
+        metavar="NAME",
+        help="client certificate to present, DIR/clients/NAME.crt (default mcc)",
+    )
+    r.add_argument(
+        "--min-separation",
+        type=positive_float,
+        default=2.5,
+        metavar="M",
+        help="smallest centre-to-centre distance between robots (default 2.5 m)",
+    )
+    r.add_argument(
+        "--margin",
+        type=positive_float,
+        default=0.5,
+        metavar="M",
+        help="how far a robot may be off its path (default 0.5 m; docs/fleet.md)",
+    )
+    r.add_argument(
+        "--timeout", type=seconds, default=5.0, help="seconds to wait for each connection (> 0)"
+    )
+    r.add_argument(
+        "--hz", type=positive_float, default=5.0, help="Pose and Guidance status rate (default 5)"
+    )
+    r.add_argument(
+        "--status-timeout",
+        type=seconds,
+        default=3.0,
+        metavar="S",
+        help="no Guidance status from a robot for S seconds: its link is lost (default 3)",
+    )
+    r.add_argument(
+        "--stall-timeout",
+        type=seconds,
+        default=120.0,
+        metavar="S",
+        help="no robot advancing for S seconds: the field cannot be finished (default 120)",
+    )
+    r.add_argument(
+        "--progress-every",
+        type=seconds,
+        default=10.0,
+        metavar="S",
+        help="a progress line on stderr every S seconds (default 10)",
+    )
+    r.add_argument("--force", action="store_true", help="set manual first on a robot in auto")
+    r.add_argument(
+        "--json", action="store_true", help="print the run's figures as one JSON object at the end"
+    )
+    r.set_defaults(func=run_net)
+
+
+def _run_fail(message: str) -> int:
+    print(f"altar fleet run: {message}", file=sys.stderr)
+    return 2
+
+
+def run_net(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from altar.cli.field_cmd import _request
+    from altar.field.boundary import FieldError
+    from altar.field.plan import PlanError, plan_field
+    from altar.fieldwork.files import load_local_field
+    from altar.fleet.mcc import FleetMcc, FleetRunParams
+    from altar.fleet.supervisor import FleetParams
+    from altar.fleetwork.netrun import NetOptions, RobotAddress, RunFigures, drive_fleet
+    from altar.vehicle.params import ROBUROC4
+
+    names = [n for n, _, _ in args.robot]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        return _run_fail(f"--robot {dup[0]}: the name is given twice")
+    addrs = [(h, p) for _, h, p in args.robot]
+    same = sorted({a for a in addrs if addrs.count(a) > 1})
+    if same:
+        return _run_fail(f"--robot: two robots at {same[0][0]}:{same[0][1]}")
+    tls: dict[str, Any] = {}
+    if args.tls is not None:
+        from altar.tls import ROBOT_HOSTNAME, TlsError, client_context
+
+        try:
+            tls = {
+                "ssl": client_context(args.tls, args.tls_name),
+                "server_hostname": ROBOT_HOSTNAME,
+            }
+        except (TlsError, OSError) as e:  # ssl.SSLError is an OSError
+            return _run_fail(f"--tls {args.tls}: {e}")
+    try:
+        local = load_local_field(args.field, args.part)
+        print(
+            f"altar fleet run: planning {args.field} ({local.area_m2 / 1e4:.2f} ha)…",
+            file=sys.stderr,
+        )
+        plan = plan_field(local.polygon, _request(args, None), ROBUROC4)
+    except (FieldError, PlanError) as e:
+        return _run_fail(str(e))
+    try:
+        params = FleetParams(min_separation_m=args.min_separation, margin_m=args.margin)
+        run_params = FleetRunParams(
+            status_timeout_s=args.status_timeout, stall_s=args.stall_timeout
+        )
+    except ValueError as e:
+        return _run_fail(str(e))
+    options = NetOptions(
+        timeout_s=args.timeout,
+        status_hz=args.hz,
+        force=args.force,
+        progress_every_s=args.progress_every,
+        **tls,
+    )
+
+    def make(order: list[str], t0: float) -> FleetMcc:
+        return FleetMcc(plan, order, ROBUROC4, local.frame, params, run_params, t_s=t0)
+
+    def on_end(m: FleetMcc, f: RunFigures) -> None:
+        if args.json:
+            print(json.dumps(run_figures(m, f)))
+
+    robots = [RobotAddress(n, h, p) for n, h, p in args.robot]
+    return asyncio.run(drive_fleet(robots, make, options, on_end))
+
+
+def run_figures(m: Any, f: Any) -> dict[str, Any]:
+    """`altar fleet run --json`: the run's ending and the fleet's figures."""
+    sup = m.supervisor
+    holds, hold_s = sup.holds() if sup is not None else (0, 0.0)
+    t_done = None if m.finished_s is None or f.code != 0 else m.finished_s - m.started_s
+    return {
+        "exit": f.code,
+        "message": f.message,
+        "robots": len(m.names),
+        "rows": m.rows_total,
+        "time_s": t_done,
+        "holds": holds,
+        "hold_time_s": hold_s,
+        "reassigned_rows": sup.reassigned_rows if sup is not None else 0,
+        "steps": m.steps,
+        "commands": m.sends,
+        "wall_s": f.wall_s,
+        "cpu_s": f.cpu_s,
+        "per_robot": [
+            {
+                "name": r.name,
+                "rows": r.rows,
+                "driven_m": r.driven_m,
+                "finished": r.finished,
+                "down": r.down,
+                "waypoints": r.waypoints_sent,
+            }
+            for r in m.robots()
+        ],
+    }
 
 
 def _no_sub(p: argparse.ArgumentParser) -> int:
@@ -173,4 +411,4 @@ def _print(r: dict[str, Any]) -> None:
         )
 
 
-__all__ = ["register", "run_sim"]
+__all__ = ["register", "run_figures", "run_net", "run_sim"]

@@ -357,8 +357,22 @@ def state_directory(args: argparse.Namespace, config_path: Path | None = None) -
             raise ValueError(f"--state {state}: not a directory")
         return d
     if config:
-        return Path(config).parent
+        return Path(config).parent / _configured_state_dir(Path(config))
     return None
+
+
+def _configured_state_dir(config: Path) -> str:
+    """robot.toml's [state] dir (relative to its folder; `altar world` writes one per robot of
+    a fleet, whose files share a folder), else "." (the folder itself)."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(config.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return "."  # load_robot_config reports it, naming the file
+    state = data.get("state")
+    d = state.get("dir") if isinstance(state, dict) else None
+    return d if isinstance(d, str) and d else "."
 
 
 def calibration_file(args: argparse.Namespace, configured: Path | None) -> Path | None:

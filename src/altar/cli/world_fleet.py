@@ -109,7 +109,9 @@ def _publish(args: argparse.Namespace, team: Any, out: Path, mcc_host: str, mcc_
             calibration = path.name
         listen = f"{mcc_host}:{mcc_port + k if mcc_port else 0}"
         toml = out / f"{name}.toml"
-        write_atomically(toml, host.robot_toml(listen, calibration))
+        # Its own state directory (route, cursor, recordings): the files share a folder.
+        (out / name).mkdir(exist_ok=True)
+        write_atomically(toml, host.robot_toml(listen, calibration, name))
         bh, bp = host.base_address
         s = team.starts[k]
         print(

@@ -155,7 +155,7 @@ class FleetWorldHost:
         diag = math.hypot(self.vehicle.length_m, self.vehicle.width_m)
         pressed: dict[int, list[bool]] = {}
         for i in range(n):
-            xi, yi, hi = poses[i]
+            xi, yi, _ = poses[i]
             for j in range(i + 1, n):
                 d = math.hypot(xi - poses[j][0], yi - poses[j][1])
                 self.min_separation_m = min(self.min_separation_m, d)
@@ -173,19 +173,19 @@ class FleetWorldHost:
                             d,
                         )
                     for me, other in ((i, j), (j, i)):
-                        x, y, h = poses[me]
+                        x, y, hd = poses[me]
                         ox, oy, _ = poses[other]
-                        ahead = math.cos(h) * (ox - x) + math.sin(h) * (oy - y) >= 0.0
+                        ahead = math.cos(hd) * (ox - x) + math.sin(hd) * (oy - y) >= 0.0
                         pressed.setdefault(me, [False, False])[0 if ahead else 1] = True
                 else:
                     self._touching.discard(pair)
-        for k, h in enumerate(self.hosts):
+        for k, host in enumerate(self.hosts):
             stuck_on = any(
                 f.device == "robot" and f.robot == self.names[k] and f in self._faults_on
                 for f in self.scenario.faults
             )
             want = pressed.get(k, [False, False])
-            h.base.base.bumpers = (want[0] or stuck_on, want[1])
+            host.base.base.bumpers = (want[0] or stuck_on, want[1])
 
     def summary(self) -> str:
         sep = "n/a" if math.isinf(self.min_separation_m) else f"{self.min_separation_m:.2f} m"

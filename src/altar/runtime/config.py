@@ -73,6 +73,9 @@ _SCHEMA: dict[str, set[str]] = {
     "base": {"host", "port", "wheel_factor"},
     "vehicle": {"antenna_m"},
     "calibration": {"file"},
+    # The robot's state directory (relative to this file; read by the launcher, see
+    # altar.cli.robot_cmd.state_directory): robots whose files share a folder need their own.
+    "state": {"dir"},
     "server": {"listen", "tls", "allow_clients", "insecure", "link_timeout_s", "link_loss"},
     "mavlink": {"urls", "sysid", "signing_key_file", "state_dir"},
     "ntrip": {

@@ -332,6 +332,9 @@ class ControllerNode:
         for code in out.alerts:
             log.warning("failsafe: system error 0x%02x (%s)", code.value, code.name)
             self.raise_alert(code)
+        if out.stop_reason is not None and out.alerts and self.chain.stop_detail:
+            # The system error names the kind of stop; the log says what tripped it.
+            log.warning("failsafe stop: %s", self.chain.stop_detail)
         if self._stop_after_route and (out.route_finished or self.mode != MODE_AUTO):
             self._stop_after_route = False
             self._trip(StopReason.SAFETY_STOP, "MCC link lost: route finished")

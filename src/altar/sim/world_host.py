@@ -52,9 +52,11 @@ def robot_toml_text(
     base_port: int,
     listen: str = DEFAULT_LISTEN,
     calibration_file: str | None = None,
+    state_dir: str | None = None,
 ) -> str:
     """A robot.toml for the emulated devices, configured as the scenario's `[robot]` says
-    (antenna, wheel factor, estimator: what the robot was told, not the truth)."""
+    (antenna, wheel factor, estimator: what the robot was told, not the truth). `state_dir`:
+    the robot's own state directory, relative to the file (a fleet's files share a folder)."""
     lat, lon = scenario.origin
     ax, ay = scenario.configured_antenna_m
     lines = [
@@ -83,6 +85,8 @@ def robot_toml_text(
     ]
     if calibration_file is not None:
         lines += ["[calibration]", f"file = {_toml_str(calibration_file)}"]
+    if state_dir is not None:
+        lines += ["[state]", f"dir = {_toml_str(state_dir)}"]
     return "\n".join(lines) + "\n"
 
 
@@ -200,7 +204,12 @@ class WorldHost:
             self.advance(time.monotonic() - t0)
             await asyncio.sleep(TICK_S)
 
-    def robot_toml(self, listen: str = DEFAULT_LISTEN, calibration_file: str | None = None) -> str:
+    def robot_toml(
+        self,
+        listen: str = DEFAULT_LISTEN,
+        calibration_file: str | None = None,
+        state_dir: str | None = None,
+    ) -> str:
         host, port = self.base_address
         return robot_toml_text(
             self.scenario,
@@ -210,6 +219,7 @@ class WorldHost:
             port,
             listen,
             calibration_file,
+            state_dir,
         )
 
     async def stop(self) -> None:
