@@ -74,6 +74,9 @@ class FleetRunParams:
     standstill_s: float = 0.5
     #: No robot advanced along its path for this long: the field cannot be finished.
     stall_s: float = 120.0
+    #: A robot whose link is lost is taken to drive on this long (its own link timeout, 5 s
+    #: by default, and a margin): the core keeps its claim while it may move.
+    coast_s: float = 6.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -83,6 +86,7 @@ class FleetRunParams:
             "standstill_mps",
             "standstill_s",
             "stall_s",
+            "coast_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -122,6 +126,8 @@ class _Link:
     last_error: int | None = None
     still_since_s: float | None = None
     waypoints: int = 0
+    #: When its link was lost (nothing it reports counts from then).
+    lost_s: float | None = None
 
 
 class FleetMcc:
@@ -166,7 +172,8 @@ class FleetMcc:
     ) -> None:
         """A Pose status: the estimated centre of the vehicle and its speed."""
         link = self._links[robot]
-        if link.down is not None or not (math.isfinite(lat_deg) and math.isfinite(lon_deg)):
+        # A robot down by a failsafe still reports: the core sees it brake, then stand.
+        if link.lost_s is not None or not (math.isfinite(lat_deg) and math.isfinite(lon_deg)):
             return
         link.xy = self.frame.to_local(lat_deg, lon_deg)
         link.v_mps = speed_mps if math.isfinite(speed_mps) else 0.0
@@ -211,7 +218,10 @@ class FleetMcc:
         link.last_error = code
 
     def link_lost(self, robot: str, t_s: float, reason: str) -> None:
+        """The connection closed (or went silent): the robot is down for good."""
         link = self._links[robot]
+        if link.lost_s is None:
+            link.lost_s = t_s
         if link.down is None:
             self._down(link, t_s, f"link lost: {reason}")
 
@@ -249,7 +259,11 @@ class FleetMcc:
         for link in self._links.values():
             silent = t_s - link.last_status_s
             if link.down is None and silent > self.run.status_timeout_s:
-                self._down(link, t_s, f"link lost: no Guidance status for {silent:.1f} s")
+                self.link_lost(link.name, t_s, f"no Guidance status for {silent:.1f} s")
+            if link.lost_s is not None and t_s - link.lost_s > self.run.coast_s:
+                # Unseen since: it has stopped by now (the robot's own link timeout), where
+                # it was last seen or further along its grant (see docs/fleet.md).
+                link.v_mps = 0.0
 
     def _try_start(self, t_s: float) -> None:
         down = [ln for ln in self._links.values() if ln.down is not None]
