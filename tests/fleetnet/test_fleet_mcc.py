@@ -135,7 +135,7 @@ def test_an_ideal_team_is_driven_to_the_end_of_the_field_over_the_protocol(field
 
 
 def test_a_robot_in_a_failsafe_stop_is_down_and_the_others_finish_its_rows(field) -> None:  # type: ignore[no-untyped-def]
-    local, plan = field
+    local, _plan = field
     m, robots = _team(field, ["a", "b", "c"])
 
     def events(t: float, m: FleetMcc, robots: dict[str, Robot]) -> None:

@@ -66,8 +66,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--robot-toml-dir",
         metavar="DIR",
-        help="fleet scenarios: write one robot.toml per robot, DIR/NAME.toml (created if "
-        "missing)",
+        help="fleet scenarios: write one robot.toml per robot, DIR/NAME.toml (created if missing)",
     )
     p.add_argument(
         "--devices",

@@ -180,6 +180,7 @@ async def _drive(
     t0, cpu0 = time.monotonic(), time.process_time()
     m = make_machine(names, t0)
     queues: dict[str, asyncio.Queue[Send]] = {n: asyncio.Queue() for n in names}
+
     def listener(name: str) -> Callable[[int], None]:
         return lambda code: m.system_error(name, time.monotonic(), code)
 

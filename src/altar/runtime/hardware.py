@@ -10,6 +10,7 @@ import signal
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from altar.drivers.compass_os5000 import Os5000Config, Os5000Driver
@@ -47,6 +48,13 @@ def run_hardware(args: argparse.Namespace, record: RecordOptions | None = None) 
     if args.listen is not None:  # an explicit --listen wins over robot.toml, even the default
         runtime_config = replace(
             runtime_config, listen_host=args.listen[0], listen_port=args.listen[1]
+        )
+    if getattr(args, "tls", None):  # --tls DIR (and --allow-client) win over [server] tls too
+        allow = getattr(args, "allow_client", None)
+        runtime_config = replace(
+            runtime_config,
+            tls_dir=Path(args.tls),
+            allowed_clients=frozenset(allow) if allow else runtime_config.allowed_clients,
         )
     try:
         from altar.cli.robot_cmd import geofence_options, mavlink_options, ntrip_options
