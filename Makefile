@@ -50,7 +50,7 @@ SHELL_MODULES += src/altar/cli/world_cmd.py
 # Bad input at the command line (README, "Commands"): the shared argparse types, `altar`'s
 # entry point and the TLS port's front door.
 SHELL_MODULES += src/altar/cli/argtypes.py src/altar/cli/__init__.py src/altar/server_tls.py
-SHELL_MODULES += src/altar/fleetwork src/altar/cli/fleet_cmd.py
+SHELL_MODULES += src/altar/fleetwork src/altar/cli/fleet_cmd.py src/altar/cli/world_fleet.py
 
 typecheck: venv
 	$(BIN)/mypy --strict $(wildcard $(CORE))
