@@ -160,7 +160,17 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
             procs.append(fleet)
             stdout, stderr = await asyncio.wait_for(fleet.communicate(), RUN_S)
             err = stderr.decode()
-            assert fleet.returncode == 0, err[-4000:]
+
+            def warnings() -> str:
+                """What the world and the runtimes warned about (a failure's first clue)."""
+                return "\n".join(
+                    f"{who}: {line.decode().rstrip()}"
+                    for who, lines in logs.items()
+                    for line in lines
+                    if b"WARNING" in line or b"ERROR" in line
+                )[-4000:]
+
+            assert fleet.returncode == 0, err[-4000:] + "\n" + warnings()
             report = json.loads(stdout)
             assert report["exit"] == 0 and "field done" in report["message"]
             per = {p["name"]: p for p in report["per_robot"]}
