@@ -135,7 +135,7 @@ def test_an_ideal_team_is_driven_to_the_end_of_the_field_over_the_protocol(field
 
 
 def test_a_robot_in_a_failsafe_stop_is_down_and_the_others_finish_its_rows(field) -> None:  # type: ignore[no-untyped-def]
-    local, _plan = field
+    local, plan = field
     m, robots = _team(field, ["a", "b", "c"])
 
     def events(t: float, m: FleetMcc, robots: dict[str, Robot]) -> None:
@@ -151,6 +151,9 @@ def test_a_robot_in_a_failsafe_stop_is_down_and_the_others_finish_its_rows(field
     assert rep["b"].down is not None and "0x03" in rep["b"].down
     assert m.supervisor is not None and m.supervisor.reassigned_rows > 0
     assert rep["a"].finished and rep["c"].finished
+    # Every row driven, b's remaining ones by the others (a row cut round b counts once).
+    assert m.rows_done() == len(plan.rows)
+    assert f"{len(plan.rows)}/{len(plan.rows)} rows by 2 robots" in m.ending.message
     assert "b down" in m.ending.message
 
 

@@ -177,6 +177,7 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
             assert set(per) == set(NAMES)
             # Every row once, every robot some of them; nobody down.
             assert sum(p["rows"] for p in per.values()) == report["rows"] == 3
+            assert report["rows_done"] == 3
             assert all(p["rows"] >= 1 and p["finished"] and p["down"] is None for p in per.values())
             assert "driving 3 robots" in err and "rows 3/3" in err
             # The world's own account of the bodies, from the true poses.

@@ -267,6 +267,7 @@ def run_figures(m: Any, f: Any) -> dict[str, Any]:
         "message": f.message,
         "robots": len(m.names),
         "rows": m.rows_total,
+        "rows_done": m.rows_done(),
         "time_s": t_done,
         "holds": holds,
         "hold_time_s": hold_s,

@@ -103,7 +103,8 @@ class FleetEnding:
 @dataclass(frozen=True, slots=True)
 class RobotReport:
     name: str
-    #: Rows it drove to their end.
+    #: Rows it drove to their end (a row cut round a stopped robot counts once, when one of its
+    #: pieces is driven).
     rows: int
     #: Metres of its path driven.
     driven_m: float
@@ -111,6 +112,8 @@ class RobotReport:
     #: Why it is down, or None.
     down: str | None
     waypoints_sent: int
+    #: The plan's row ids behind `rows`.
+    row_ids: frozenset[int] = frozenset()
 
 
 @dataclass(slots=True)
@@ -359,27 +362,33 @@ class FleetMcc:
         out = []
         for name in self.names:
             link = self._links[name]
-            rows, driven, done = 0, 0.0, False
+            ids: frozenset[int] = frozenset()
+            driven, done = 0.0, False
             if sup is not None:
                 r = sup.robots[name]
                 cum = r.path.cum
-                rows = sum(
-                    1
+                ids = frozenset(
+                    t.id
                     for t, _, i1 in r.spans
                     if t.kind == ROW_TASK and cum[min(i1, len(cum) - 1)] <= r.s + 0.5
                 )
                 driven, done = r.s, r.done
-            out.append(RobotReport(name, rows, driven, done, link.down, link.waypoints))
+            out.append(RobotReport(name, len(ids), driven, done, link.down, link.waypoints, ids))
         return out
 
     @property
     def rows_total(self) -> int:
         return len(self.plan.rows)
 
+    def rows_done(self, reports: Sequence[RobotReport] | None = None) -> int:
+        """The plan's rows driven, by any robot (each once)."""
+        rep = self.robots() if reports is None else reports
+        return len(frozenset().union(*(r.row_ids for r in rep)))
+
     def progress_line(self, t_s: float) -> str:
         """One line for stderr: time, rows done, each robot's state."""
         rep = self.robots()
-        rows = sum(r.rows for r in rep)
+        rows = self.rows_done(rep)
         parts = []
         for r in rep:
             state = "down" if r.down else ("done" if r.finished else f"{r.driven_m:.0f} m")
@@ -410,7 +419,7 @@ class FleetMcc:
         sup = self.supervisor
         assert sup is not None
         text = (
-            f"field done in {t_s - self.started_s:.1f} s: {sum(r.rows for r in rep)}/"
+            f"field done in {t_s - self.started_s:.1f} s: {self.rows_done(rep)}/"
             f"{self.rows_total} rows by {len(rep) - len(down)} robots"
         )
         if down:
