@@ -111,6 +111,8 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
                 "--calibrated",
                 "--mcc-listen",
                 "127.0.0.1:0",
+                "--log-dir",
+                str(tmp_path / "truth"),
                 cwd=tmp_path,
             )
             procs.append(world)
@@ -188,6 +190,7 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
             assert m is not None, rest
             assert int(m.group(2)) == 0
             assert float(m.group(1)) >= 2.5
+            _assert_covered_in_truth(tmp_path / "truth")
         finally:
             for p in reversed(procs):
                 await _stop(p)
@@ -195,6 +198,31 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
                 d.cancel()
 
     asyncio.run(run())
+
+
+def _assert_covered_in_truth(logs: Path) -> None:
+    """The field swept by the implement along the robots' true paths (the world's logs; every
+    sample counted as working, so transits too: the area the team went over)."""
+    from altar.field.coverage import Run, team_coverage
+    from altar.field.plan import PlanRequest, plan_field
+    from altar.fieldwork.files import load_local_field
+    from altar.sim.trajectory import Trajectory
+    from altar.vehicle.params import ROBUROC4
+
+    local = load_local_field(FIELD)  # the scenario's frame: the field's first vertex
+    plan = plan_field(local.polygon, PlanRequest(width_m=6.0, angle_deg=90.0), ROBUROC4)
+    runs = []
+    for name in NAMES:
+        tr = Trajectory.read_csv(logs / f"{name}.csv")
+        driven = sum(
+            ((tr.x[i + 1] - tr.x[i]) ** 2 + (tr.y[i + 1] - tr.y[i]) ** 2) ** 0.5
+            for i in range(len(tr) - 1)
+        )
+        assert driven > 50.0, (name, driven)
+        runs.append(Run(tr.t, tr.x, tr.y, tr.heading, [True] * len(tr), tr.v))
+    cov = team_coverage(plan, runs, ROBUROC4)
+    assert cov.figures["coverage_ratio"] >= 0.97, cov.figures
+    assert cov.figures["outside_m2"] <= 0.5, cov.figures
 
 
 def _main(*argv: str) -> tuple[int, str]:

@@ -95,6 +95,12 @@ def register(sub: Any) -> None:
         help="also write calibration.toml beside OUT.toml with the world's true compass "
         "offset (demos; a real robot learns it in calibration mode)",
     )
+    p.add_argument(
+        "--log-dir",
+        metavar="DIR",
+        help="fleet scenarios: on exit, write each robot's true trajectory (10 Hz, the "
+        "simulation contract's columns; segment -1, mode 0) to DIR/NAME.csv",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     p.set_defaults(func=run)
 
@@ -125,6 +131,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.robot_toml is None:
         print("altar world: --robot-toml OUT.toml is required", file=sys.stderr)
+        return 2
+    if args.log_dir is not None:
+        print(
+            "altar world: --log-dir is for fleet scenarios (a robot's own log: altar robot --log)",
+            file=sys.stderr,
+        )
         return 2
     try:
         scenario = load_scenario(args.scenario)

@@ -51,6 +51,11 @@ def run_fleet(args: argparse.Namespace) -> int:
         return _fail(
             f"--base-port {args.base_port}: {len(fs.members)} robots need ports above 65535"
         )
+    if args.log_dir is not None:
+        from altar.cli.sim_cmd import plot_dir_problem
+
+        if problem := plot_dir_problem("--log-dir", args.log_dir):
+            return _fail(problem)
     try:
         out.mkdir(exist_ok=True)
     except OSError as e:
@@ -85,6 +90,12 @@ async def _serve(
         )
         await stop.wait()
         print(f"{PROG}: {team.summary()}", flush=True)
+        if args.log_dir is not None:
+            logs = Path(args.log_dir)
+            logs.mkdir(parents=True, exist_ok=True)
+            for name, tr in team.trajectories.items():
+                tr.write_csv(logs / f"{name}.csv")
+            print(f"{PROG}: true trajectories written to {logs}", flush=True)
         return 0
     except OSError as e:
         print(f"{PROG}: cannot write {e.filename or out}: {e.strerror or e}", file=sys.stderr)

@@ -29,10 +29,14 @@ from altar.fleet.supervisor import Supervisor
 from altar.fleetwork.run import bodies_overlap
 from altar.fleetwork.scenario import FleetScenario, RobotFault
 from altar.sim.scenario import StartPose
+from altar.sim.trajectory import Trajectory
 from altar.sim.world_host import TICK_S, WorldHost
 from altar.vehicle.params import ROBUROC4, VehicleParams
 
 log = logging.getLogger(__name__)
+
+#: The true trajectories are kept at 10 Hz (every 10th 10 ms step).
+LOG_EVERY_STEPS = 10
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +96,9 @@ class FleetWorldHost:
         self.contacts: list[Contact] = []
         self._touching: set[tuple[int, int]] = set()
         self._faults_on: set[RobotFault] = set()
+        #: Each robot's true trajectory at 10 Hz (segment -1 and mode 0: the world knows neither).
+        self.trajectories = {n: Trajectory() for n in self.names}
+        self._steps = 0
         self._ticker: asyncio.Task[None] | None = None
         self.t0_monotonic_s = 0.0
 
@@ -121,6 +128,17 @@ class FleetWorldHost:
                 h.advance(worlds[0].t + 0.01)
             self._faults(worlds[0].t)
             self._check_bodies(worlds[0].t)
+            self._steps += 1
+            if self._steps % LOG_EVERY_STEPS == 0:
+                self._log(worlds[0].t)
+
+    def _log(self, t_s: float) -> None:
+        for name, h in zip(self.names, self.hosts, strict=True):
+            st = h.world.state
+            v, w = h.world.true_speeds()
+            self.trajectories[name].append(
+                t_s, st.x_m, st.y_m, st.heading_rad, v, w, st.v_left_mps, st.v_right_mps, -1, 0
+            )
 
     def _faults(self, t_s: float) -> None:
         for f in self.scenario.faults:
