@@ -67,7 +67,7 @@ def _robot_address(text: str) -> tuple[str, str, int]:
 
 
 def _register_run(fsub: Any) -> None:
-    from altar.cli.argtypes import positive_float, seconds
+    from altar.cli.argtypes import non_negative_float, positive_float, seconds
     from altar.cli.field_cmd import FORMATS_HELP
 
     r = fsub.add_parser(
@@ -147,7 +147,7 @@ def _register_run(fsub: Any) -> None:
     )
     r.add_argument(
         "--margin",
-        type=positive_float,
+        type=non_negative_float,
         default=0.5,
         metavar="M",
         help="how far a robot may be off its path (default 0.5 m; docs/fleet.md)",
