@@ -181,7 +181,10 @@ def simulate_fleet(
                     ch.route.add(x, y)
                 if cmd.auto and ch.mode != MODE_AUTO and ch.safety_stop is None:
                     ch.set_mode(MODE_AUTO)
-            if finished_at is None and sup.finished:
+            # The core counts a robot down as finished with its work: with every robot down the
+            # field is not done (it then runs to the duration limit, exit 3).
+            up = any(not r.down for r in sup.robots.values())
+            if finished_at is None and sup.finished and up:
                 finished_at = t
             if progress is not None and step_no % 6000 == 0:
                 progress(t, sup)
@@ -216,6 +219,8 @@ def simulate_fleet(
                 still_since = None
         if t >= limit - 1e-9:
             break
+        if all(r.down for r in sup.robots.values()) and all(abs(s[0]) < 0.01 for s in speeds):
+            break  # every robot down and standing: nothing more will happen
         for w in worlds:
             w.step()
         step_no += 1
