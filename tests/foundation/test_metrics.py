@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -232,3 +233,49 @@ def test_origin_is_always_present():
     }
     empty = score(Trajectory(), [(0, 0), (10, 0)], 300, origin=(1.0, 2.0)).metrics
     assert empty["origin"] == {"lat": 1.0, "lon": 2.0} and empty["acquire_m"] is None
+
+
+def _polyline(wps, step=0.05):
+    """Exactly along the waypoints, heading along each leg, then standing at the end."""
+    pts = []
+    for (ax, ay), (bx, by) in itertools.pairwise(wps):
+        n = max(1, round(math.hypot(bx - ax, by - ay) / step))
+        h = math.atan2(by - ay, bx - ax)
+        pts += [(ax + (bx - ax) * k / n, ay + (by - ay) * k / n, h) for k in range(n)]
+    pts.append((*wps[-1], pts[-1][2]))
+    return _stand(_rows(pts))
+
+
+def test_a_short_leg_after_a_hairpin_is_not_passed_over_from_the_row_before():
+    # A 169° hairpin after a 30 m row: its change distance is 10.3 m, and from there the 6.1 m
+    # leg after it is already behind the vehicle (its projection is past the leg's end). Read
+    # literally the rule would hand the vehicle on to the last leg 10 m before the hairpin and
+    # score the row against a line it crosses; a segment the vehicle heads against is not
+    # handed over, so each leg is scored where it is driven.
+    wps = [(0.0, 0.0), (30.0, 0.0), (24.0, 1.2), (24.0, 10.0)]
+    sc = score(_polyline(wps), wps, 300)
+    m = sc.metrics
+    assert [s["acquired"] for s in m["segments"]] == [True, True, True]
+    assert m["segments"][1]["max_xte_m"] == pytest.approx(0.0, abs=1e-9)
+    assert m["max_xte_m"] <= 0.055  # the last leg acquired inside the band as the corner nears
+    # Still on the row 10 m before the hairpin, the samples are the short leg's (not scored,
+    # heading against it), never the last leg's.
+    i = next(k for k, p in enumerate(sc.segment) if p == 1)
+    assert 19.0 < _polyline(wps).x[i] < 20.0
+    assert all(p != 2 for p, x in zip(sc.segment, _polyline(wps).x, strict=True) if x > 25.0)
+
+
+def test_a_leg_turned_onto_already_within_its_change_distance_is_skipped():
+    # A 6 m leg between two 153° turns (change distance 3.0 m, half the leg). Turned onto at
+    # its corner it is scored; a vehicle that turns onto it only 3.8 m along it is already
+    # within its change distance, so it is handed over in that sample: skipped, no failure.
+    wps = [(0.0, 0.0), (20.0, 0.0), (14.65, 2.72), (34.65, 2.72)]
+    m = score(_polyline(wps), wps, 300).metrics
+    assert [s["acquired"] for s in m["segments"]] == [True, True, True]
+    pts = [(0.25 * k, 0.0, 0.0) for k in range(65)]  # along the first leg to x = 16
+    pts += [(16.0, 0.5 + 0.1 * k, math.pi / 2) for k in range(23)]  # north, onto the last leg
+    pts += [(16.0 + 0.5 * k, 2.72, 0.0) for k in range(38)]
+    m = score(_stand(_rows(pts)), wps, 300).metrics
+    segs = m["segments"]
+    assert segs[1].get("skipped") is True and segs[1]["acquired"] is None
+    assert segs[0]["acquired"] and segs[2]["acquired"] and m["reached"]

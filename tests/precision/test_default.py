@@ -146,3 +146,44 @@ def test_no_reversals_on_random_routes(
     assert m["wheel_reversals"] == 0
     assert m["reverse_s"] == 0.0
     assert m["reached"]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    v_now=st.floats(0.3, 2.0),
+    v_target=st.floats(0.0, 2.59),
+    xte=st.floats(-1.0, 1.0),
+    heading_error=st.floats(-1.0, 1.0),
+    dt=st.floats(0.0, 0.2),
+)
+def test_off_the_path_the_speed_rises_gently(
+    v_now: float, v_target: float, xte: float, heading_error: float, dt: float
+) -> None:
+    """Settled, the speed target is untouched; off the path it rises at most at the unsettled
+    acceleration, and then one control period of the command still moves the yaw rate — at the
+    base's full acceleration both wheel pairs speed up alike and the yaw rate cannot change."""
+    from altar.guidance.default import PrecisionParams, _unsettled_speed
+    from altar.vehicle.dynamics import VehicleState
+    from altar.vehicle.dynamics import step as vehicle_step
+    from altar.vehicle.params import ROBUROC4
+
+    p = PrecisionParams.for_vehicle(ROBUROC4)
+    v = _unsettled_speed(v_target, v_now, dt, xte, heading_error, p)
+    assert v <= v_target
+    settled = abs(xte) <= p.settle_xte_m and abs(heading_error) <= p.settle_heading_rad
+    if settled:
+        assert v == v_target
+        return
+    period = 0.05
+    assert v <= v_now + p.unsettled_accel_mps2 * max(dt, period) + 1e-12
+    if v_target < v_now + 0.2:
+        return
+    # Speeding up with a yaw rate asked for: the differential still opens within a period.
+    omega = 1.0
+    before = VehicleState(v_left_mps=v_now, v_right_mps=v_now)
+    v_gentle = v_now + p.unsettled_accel_mps2 * period
+    gentle = vehicle_step(before, (v_gentle, omega), period, ROBUROC4)
+    full = vehicle_step(before, (v_target, omega), period, ROBUROC4)
+    if v_target - omega * ROBUROC4.half_track_m >= v_now + ROBUROC4.wheel_accel_mps2 * period:
+        assert full.v_right_mps - full.v_left_mps < 1e-9  # both pairs at full acceleration
+    assert gentle.v_right_mps - gentle.v_left_mps >= 0.9 * p.unsettled_accel_mps2 * period

@@ -32,6 +32,13 @@ CASES = {
     # Out of mud on a straight the learnt skid stayed confidently wrong (a straight does not
     # show it) and the law, dividing by it, oscillated: the skid's spread grows there.
     590: "skid after mud",
+    # Out of a mud patch right after a hairpin at 1.7 m/s: the law sped up to full speed with
+    # the heading still off, both wheel pairs at the base's acceleration, so the yaw rate could
+    # not change and the heading loop weaved (442 mm); off the path it now speeds up at half.
+    121: "speeding up unsettled after mud",
+    # Mud ending under a corner: the exit left a 0.16 m error and the same full-speed climb
+    # kept it weaving ±0.16 m along the 6.9 m leg.
+    410: "speeding up unsettled after a corner",
     # A mud patch under a corner: refused compass and a wide corner; 0x05 before.
     400: "mud under a corner",
     # Compass refused in a mud turn: the skid and heading re-open before the 0.5 s failsafe.

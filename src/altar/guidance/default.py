@@ -43,6 +43,14 @@ class PrecisionParams:
     replan_interval_s: float = 0.5
     #: After a join, its speed is held this far along the line (m).
     join_settle_m: float = 1.0
+    #: While the tracking is unsettled (lateral or heading error beyond these, m and rad) the
+    #: speed rises at most at this acceleration (m/s²), half the base's: a skid-steer speeds up
+    #: both wheel pairs at the base's limit, so at full acceleration its yaw rate cannot change;
+    #: the heading loop then lags by ~0.3 s and weaves (±0.16 m after a corner whose ground
+    #: changed under it, in study draws). Half leaves the other half to the yaw rate.
+    settle_xte_m: float = 0.03
+    settle_heading_rad: float = 0.1
+    unsettled_accel_mps2: float = 0.5 * ROBUROC4.wheel_accel_mps2
     #: A join should end this far before the segment hands over (m).
     join_margin_m: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
@@ -86,6 +94,7 @@ class PrecisionParams:
             limits=CornerLimits.for_vehicle(vehicle),
             join=replace(d.join, decel_mps2=d.join.decel_mps2 * brake),
             decel_mps2=d.decel_mps2 * brake,
+            unsettled_accel_mps2=0.5 * vehicle.wheel_accel_mps2,
             max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
         )
 
@@ -107,6 +116,20 @@ def _yaw_scales(est: Estimate, p: PrecisionParams) -> tuple[float, float]:
     s = min(1.2, max(0.5, est.yaw_rate_scale))
     plan = s - p.slip_plan_sigmas * est.yaw_rate_scale_sigma
     return s, min(1.0, max(0.6, plan))
+
+
+def _unsettled_speed(
+    v_mps: float,
+    v_now_mps: float,
+    dt_s: float,
+    xte_m: float,
+    heading_error_rad: float,
+    p: PrecisionParams,
+) -> float:
+    """Off the path, speed up gently, so the wheels keep acceleration for the yaw rate."""
+    if abs(xte_m) <= p.settle_xte_m and abs(heading_error_rad) <= p.settle_heading_rad:
+        return v_mps
+    return min(v_mps, v_now_mps + p.unsettled_accel_mps2 * max(dt_s, 0.05))
 
 
 def stop_speed(distance_m: float, p: PrecisionParams) -> float:
@@ -469,6 +492,7 @@ class PrecisionGuidance:
                 / (p.full_slow_heading_error_rad - p.slow_heading_error_rad),
             )
             v = min(v, v + (min(v, v_turn) - v) * f)
+        v = _unsettled_speed(v, v_now, dt, e, err, p)
         omega_cmd = omega_true / scale
 
         aim = self._pieces[self._piece].at(self._s + look)

@@ -87,6 +87,11 @@ def _lines(wps: list[Point]) -> list[_Line]:
     return lines
 
 
+def _heading_against(ln: _Line, tr: Trajectory, i: int) -> bool:
+    """The vehicle heads more than 90° away from the segment: it has not turned onto it yet."""
+    return math.cos(tr.heading[i] - ln.direction) < 0.0
+
+
 @dataclass(slots=True)
 class _SegmentScore:
     entered: bool = False
@@ -147,14 +152,18 @@ def score(
         px, py = tr.x[i], tr.y[i]
         while seg < last:
             ln = lines[seg]
-            if ln.length - ln.along(px, py) > ln.change_m:
+            # A segment the vehicle heads against is not handed over: a short leg after a
+            # hairpin is within its change distance already from the long row before the
+            # hairpin, and the leg after it would be scored from there (docs/simulation.md).
+            if ln.length - ln.along(px, py) > ln.change_m or _heading_against(ln, tr, i):
                 break
             seg += 1
         ln = lines[seg]
         e = ln.cross(px, py)
         along = ln.along(px, py)
         s = stats[seg]
-        if not s.entered:
+        if not s.entered and not _heading_against(ln, tr, i):
+            # Entered once the vehicle heads along it; one left in that same sample is skipped.
             s.entered = True
             s.first_s = along
         ae = abs(e)
