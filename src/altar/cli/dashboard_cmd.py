@@ -1,9 +1,10 @@
-"""`altar dashboard`: web mission control for one robot (docs/dashboard.md)."""
+"""`altar dashboard`: web mission control for one robot or a fleet (docs/dashboard.md)."""
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,14 +22,19 @@ def register(sub: Any) -> None:
             "trail; mode, RTK, battery, speeds and cross-track panels; route editing, mode "
             "changes, hold-to-drive and an always-visible Abort. The page needs no internet. "
             "The link to the robot reconnects with backoff; the page is served at once. "
-            "Stop with Ctrl-C."
+            "With several --robot NAME=HOST:PORT it is a fleet view: one link per robot, a "
+            "robot list, every robot on one map in its own colour, the controls aimed at the "
+            "selected robot, and one Abort for the whole fleet. Stop with Ctrl-C."
         ),
     )
     p.add_argument(
         "--robot",
         required=True,
-        metavar="HOST:PORT",
-        help="the robot's MCC address (e.g. 127.0.0.1:7310 for `altar robot` or serve-fake)",
+        action="append",
+        metavar="[NAME=]HOST:PORT",
+        help="a robot's MCC address (e.g. 127.0.0.1:7310 for `altar robot` or serve-fake); "
+        "repeat with NAME=HOST:PORT for a fleet, as `altar fleet run --robot` takes them "
+        "(names: letters, digits, - and _)",
     )
     p.add_argument(
         "--listen",
@@ -68,6 +74,13 @@ def register(sub: Any) -> None:
         "another, plan it and send the route (docs/dashboard.md)",
     )
     p.add_argument(
+        "--width",
+        type=float,
+        metavar="M",
+        help="with --field: plan it at start with this implement width (the page's planner, "
+        "other settings auto), so coverage is painted by robot from the first pose",
+    )
+    p.add_argument(
         "--geofence",
         metavar="FIELD",
         help="draw this field file as the robot's geofence (as `altar robot --geofence` loads it; "
@@ -85,10 +98,13 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from altar.dashboard.app import Dashboard
+    from altar.dashboard.fieldview import PlanForm
+    from altar.dashboard.fleetview import check_fleet, parse_robot
     from altar.dashboard.serve import parse_hostport, parse_latlon, serve
 
     try:
-        robot = parse_hostport(args.robot, "--robot")
+        robots = [parse_robot(text) for text in args.robot]
+        check_fleet(robots)
         listen = parse_hostport(args.listen, "--listen")
         from altar.tls import is_loopback
 
@@ -119,6 +135,11 @@ def run(args: argparse.Namespace) -> int:
             fence = load_geofence(
                 args.geofence, DEFAULT_GEOFENCE_MARGIN_M if margin is None else margin
             )
+        if args.width is not None:
+            if not args.field:
+                raise ValueError("--width needs --field FILE")
+            if not (math.isfinite(args.width) and args.width > 0):
+                raise ValueError(f"--width {args.width!r} must be a positive number of metres")
         field_text = None
         if args.field:
             try:
@@ -128,19 +149,23 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:  # FieldError is one
         print(f"altar dashboard: {e}", file=sys.stderr)
         return 2
-    dashboard = Dashboard(*robot, origin=origin, **tls)
+    dashboard = Dashboard(robots=robots, origin=origin, **tls)
     if fence is not None:
         dashboard.set_geofence(fence)
     if field_text is not None:
         try:
             first = dashboard.fields.load_field(field_text, args.field, dashboard.telemetry.frame)
-        except ValueError as e:
+            if args.width is not None:
+                form = PlanForm(width_m=args.width)
+                dashboard.set_plan(dashboard.fields.plan_field(form))
+        except ValueError as e:  # FieldError and PlanError are ones
             print(f"altar dashboard: {e}", file=sys.stderr)
             return 2
         dashboard.telemetry.ensure_frame(*first)
+    shown = ", ".join(r.address if len(robots) == 1 else f"{r.name} {r.address}" for r in robots)
 
     def ready(url: str) -> None:
-        print(f"altar dashboard: {url} (robot {robot[0]}:{robot[1]})", flush=True)
+        print(f"altar dashboard: {url} (robot{'s' * (len(robots) > 1)} {shown})", flush=True)
 
     try:
         return asyncio.run(serve(dashboard, *listen, ready))

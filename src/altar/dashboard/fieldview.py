@@ -4,9 +4,9 @@ Plain state in the map's local metres, no I/O: the app hands it a file's text, p
 parameters or a route file, and poses as they arrive; it answers with JSON-ready messages.
 The planner is the pure one of `altar field plan`; the fence is `altar robot --geofence`'s.
 
-Coverage is painted from the robot's poses: while the robot drives a working segment in auto
-(a row or a headland pass of the plan, when the robot holds the plan's route; every segment of
-any other route), the implement's strip (the plan's width, centred) is swept along the poses.
+`Coverage` is one robot's painted coverage: the implement's strip (the plan's width, centred)
+swept along the poses while the robot drives a working segment in auto; which segments are
+working, per robot, is `fleetview`'s.
 """
 
 from __future__ import annotations
@@ -168,7 +168,6 @@ class FieldView:
         #: The geofence (lat, lon rings), drawn once the map has a frame.
         self.fence: tuple[tuple[LatLon, ...], tuple[tuple[LatLon, ...], ...]] | None = None
         self.fence_source = ""
-        self.coverage: Coverage | None = None
         self.version = 0
 
     # ---------------------------------------------------------------- inputs
@@ -189,7 +188,6 @@ class FieldView:
         self.plan = None
         self.summary = None
         self.draft, self.draft_kinds, self.draft_source = [], (), ""
-        self.coverage = None
         self.version += 1
         return origin
 
@@ -225,7 +223,6 @@ class FieldView:
         self.draft = [(float(x), float(y)) for x, y in plan.waypoints]
         self.draft_kinds = plan.kinds
         self.draft_source = "plan"
-        self.coverage = Coverage(plan.width_m, self.field)
         self.version += 1
 
     def load_route(self, text: str, name: str, frame: LocalFrame | None) -> list[LatLon]:
@@ -254,15 +251,10 @@ class FieldView:
         self.fence_source = source
         self.version += 1
 
-    def sent(self) -> None:
-        """The draft is on the robot now: coverage starts afresh for it."""
-        if self.plan is not None and self.draft_source == "plan":
-            self.coverage = Coverage(self.plan.width_m, self.field)
+    def sent(self) -> bool:
+        """The draft is on a robot now; True when it is the plan (its coverage starts afresh)."""
         self.version += 1
-
-    def pose(self, x: float, y: float, working: bool) -> None:
-        if self.coverage is not None:
-            self.coverage.pose(x, y, working)
+        return self.plan is not None and self.draft_source == "plan"
 
     # ---------------------------------------------------------------- route matching
     def working_kinds(self, route_xy: Sequence[XY | None]) -> tuple[str, ...] | None:
@@ -304,21 +296,6 @@ class FieldView:
             except GeoError:
                 msg["geofence"] = None
         return msg
-
-    def coverage_message(self, full: bool) -> dict[str, Any] | None:
-        c = self.coverage
-        if c is None:
-            return {"type": "coverage", "reset": True, "polygons": [], "width_m": None}
-        polygons = c.full() if full else c.take_new()
-        if not full and not polygons:
-            return None
-        return {
-            "type": "coverage",
-            "reset": full,
-            "polygons": polygons,
-            "width_m": c.width_m,
-            **c.figures(),
-        }
 
 
 __all__ = ["Coverage", "FieldError", "FieldView", "PlanError", "PlanForm", "RouteFileError"]

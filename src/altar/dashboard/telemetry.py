@@ -88,14 +88,25 @@ def diagnostics_fields(d: DiagnosticsStatus) -> dict[str, Any]:
     }
 
 
+class MapFrame:
+    """The map frame, which the telemetries of a fleet share: fixed once, by whichever robot
+    reports first (or the configured origin), so every robot is drawn on one map."""
+
+    def __init__(self, origin: tuple[float, float] | None = None) -> None:
+        self.frame: LocalFrame | None = LocalFrame.at(*origin) if origin else None
+
+
 class Telemetry:
     """The latest statuses, the route, the trail and the cross-track history."""
 
     def __init__(
-        self, origin: tuple[float, float] | None = None, params: TelemetryParams | None = None
+        self,
+        origin: tuple[float, float] | None = None,
+        params: TelemetryParams | None = None,
+        map_frame: MapFrame | None = None,
     ) -> None:
         self.params = params or TelemetryParams()
-        self.frame: LocalFrame | None = LocalFrame.at(*origin) if origin else None
+        self.map = map_frame if map_frame is not None else MapFrame(origin)
         self.version = 0  # bumped on every change the page should see
         self.route_version = 0
         self.route: tuple[tuple[float, float], ...] = ()
@@ -115,6 +126,14 @@ class Telemetry:
         self._route_was_active = False
         #: Called with (x, y, segment or None while not driving a route in auto) per pose.
         self.on_pose: Callable[[float, float, int | None], None] | None = None
+
+    @property
+    def frame(self) -> LocalFrame | None:
+        return self.map.frame
+
+    @frame.setter
+    def frame(self, frame: LocalFrame | None) -> None:
+        self.map.frame = frame
 
     # ---------------------------------------------------------------- input
     def ensure_frame(self, lat_deg: float, lon_deg: float) -> bool:

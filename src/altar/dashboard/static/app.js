@@ -1,5 +1,7 @@
 // ALTAR mission control page: one WebSocket to the dashboard server, a Leaflet map in local
 // metres (CRS.Simple: lat = y north, lng = x east), a uPlot of cross-track error, the controls.
+// A fleet of one or more robots: every robot's message carries robot_id; each robot is drawn in
+// the colour the server gives it, and the panels and controls are the selected robot's.
 "use strict";
 (() => {
   const HALF_TRACK_M = 0.34;        // RobuROC4: turning alone pivots about the inner wheel pair
@@ -11,10 +13,19 @@
   const $ = (id) => document.getElementById(id);
   const st = {
     origin: null, vehicleSize: { length_m: 1.38, width_m: 0.812 },
-    route: [], link: null, tel: null, trail: [], xteT: [], xteV: [],
     viewSet: false, ws: null, wsDelay: 250, nextId: 1, pending: new Map(),
-    field: null, coverage: null,
+    field: null, team: null, robots: new Map(), sel: null, rows: [],
   };
+  // The selected robot's state, as the single-robot page had it.
+  const cur = () => (st.sel === null ? null : st.robots.get(st.sel));
+  for (const [key, none] of [["link", null], ["tel", null], ["route", []], ["trail", []],
+    ["xteT", []], ["xteV", []], ["coverage", null], ["retryAt", null]]) {
+    Object.defineProperty(st, key, { get: () => { const R = cur(); return R ? R[key] : none; } });
+  }
+  const isSel = (R) => R !== null && R.id === st.sel;
+  // A robot named apart from its address (NAME=HOST:PORT) is named in the messages.
+  const named = (R) => R !== null && (!R.link || R.id !== R.link.robot);
+  const who = (R) => (named(R) ? `${R.id}: ` : "");
 
   // ------------------------------------------------------------------ map
   const map = L.map("map", {
@@ -85,14 +96,41 @@
   const routeLine = L.polyline([], { color: "#2563eb", weight: 3, interactive: false }).addTo(map);
   const activeLine = L.polyline([], { color: "#f59e0b", weight: 7, opacity: 0.9, interactive: false }).addTo(map);
   const wpLayer = L.layerGroup().addTo(map);
-  const trailLine = L.polyline([], { color: "#16a34a", weight: 2, interactive: false }).addTo(map);
   const aimLine = L.polyline([], { color: "#ea580c", weight: 1.5, dashArray: "4 4", interactive: false });
   const aimMarker = L.circleMarker([0, 0], { radius: 5, color: "#ea580c", fillOpacity: 0.9, interactive: false });
   const gpsMarker = L.circleMarker([0, 0], { radius: 3, color: "#64748b", fillOpacity: 1, interactive: false });
-  const vehicleBody = L.polygon([], { pane: "vehicle", color: "#111827", weight: 1.5,
-    fillColor: "#dc2626", fillOpacity: 0.85, interactive: false });
-  const vehicleDot = L.circleMarker([0, 0], { pane: "vehicle", radius: 4, color: "#111827",
-    fillColor: "#fff", fillOpacity: 1, weight: 2, interactive: false });
+
+  // One robot: its state and its layers, in its colour (grey until the robot list gives it).
+  function robot(id) {
+    let R = st.robots.get(id);
+    if (R) return R;
+    const colour = "#6b7280";
+    R = {
+      id, colour, link: null, tel: null, route: [], trail: [], xteT: [], xteV: [], coverage: null,
+      retryAt: null,
+      body: L.polygon([], { pane: "vehicle", color: "#111827", weight: 1.5, fillColor: colour,
+        fillOpacity: 0.85, interactive: false }),
+      dot: L.circleMarker([0, 0], { pane: "vehicle", radius: 4, color: "#111827",
+        fillColor: "#fff", fillOpacity: 1, weight: 2, interactive: false }),
+      label: L.marker([0, 0], { pane: "vehicle", interactive: false, icon: L.divIcon({
+        className: "robot-label", html: "", iconSize: null, iconAnchor: [-10, 22] }) }),
+      trailLine: L.polyline([], { color: colour, weight: 2, interactive: false }).addTo(map),
+      routeLine: L.polyline([], { color: colour, weight: 2, dashArray: "2 5", opacity: 0.9,
+        interactive: false }).addTo(map),
+      cover: L.layerGroup().addTo(coverLayer),
+    };
+    st.robots.set(id, R);
+    if (st.sel === null) st.sel = id;
+    return R;
+  }
+  function setColour(R, colour) {
+    if (R.colour === colour) return;
+    R.colour = colour;
+    R.body.setStyle({ fillColor: colour });
+    R.trailLine.setStyle({ color: colour });
+    R.routeLine.setStyle({ color: colour });
+    R.cover.eachLayer((l) => l.setStyle({ fillColor: colour }));
+  }
 
   function vehicleShape(x, y, th) {
     const Lh = st.vehicleSize.length_m / 2, Wh = st.vehicleSize.width_m / 2;
@@ -102,7 +140,7 @@
   }
 
   map.on("click", (ev) => {
-    if (!$("click-adds").checked) return;
+    if (!$("click-adds").checked || !cur()) return;
     const x = +ev.latlng.lng.toFixed(3), y = +ev.latlng.lat.toFixed(3);
     command("add_waypoint", { x, y }, `add waypoint at (${x.toFixed(2)}, ${y.toFixed(2)}) m`);
   });
@@ -120,11 +158,11 @@
     axes: [{ size: 30 }, { label: "xte, m (left +)", size: 50 }],
   }, [[], []], plotEl);
   new ResizeObserver(() => plot.setSize({ width: plotEl.clientWidth, height: 150 })).observe(plotEl);
-  function addXte(samples) {
-    const last = st.xteT.length ? st.xteT[st.xteT.length - 1] : -Infinity;
-    for (const [t, v] of samples) if (t > last) { st.xteT.push(t); st.xteV.push(v); }
+  function addXte(R, samples) {
+    const last = R.xteT.length ? R.xteT[R.xteT.length - 1] : -Infinity;
+    for (const [t, v] of samples) if (t > last) { R.xteT.push(t); R.xteV.push(v); }
     const cut = Date.now() / 1000 - PLOT_WINDOW_S - 5;
-    while (st.xteT.length && st.xteT[0] < cut) { st.xteT.shift(); st.xteV.shift(); }
+    while (R.xteT.length && R.xteT[0] < cut) { R.xteT.shift(); R.xteV.shift(); }
   }
   setInterval(() => plot.setData([st.xteT, st.xteV]), 250);
 
@@ -170,7 +208,11 @@
     };
   }
 
+  // Commands the dashboard runs for the whole page, not for the selected robot.
+  const PAGE_COMMANDS = new Set(["fleet_abort", "load_field", "plan", "load_route"]);
   function command(cmd, args = {}, label = cmd) {
+    const R = PAGE_COMMANDS.has(cmd) ? null : cur();
+    label = `${who(R)}${label}`;
     if (!st.ws || st.ws.readyState !== WebSocket.OPEN) {
       const text = `${label}: not sent, the dashboard server is unreachable`;
       log(text, "error"); toast(text);
@@ -178,26 +220,35 @@
     }
     const id = st.nextId++;
     st.pending.set(id, { cmd, label });
-    st.ws.send(JSON.stringify({ type: "cmd", id, cmd, ...args }));
+    const target = R ? { robot_id: R.id } : {};
+    st.ws.send(JSON.stringify({ type: "cmd", id, cmd, ...args, ...target }));
   }
 
   function handle(m) {
+    const R = m.robot_id !== undefined && m.type !== "reply" ? robot(m.robot_id) : null;
     switch (m.type) {
-      case "link": st.link = m; renderLink(); break;
+      case "link": R.link = m; onLink(R); break;
       case "frame":
         st.origin = m.origin; if (m.vehicle) st.vehicleSize = m.vehicle; break;
-      case "route": st.route = m.points; renderRoute(); break;
+      case "route":
+        R.route = m.points;
+        if (isSel(R)) renderRoute(); else drawOtherRoute(R);
+        break;
       case "history":
-        st.trail = m.trail.map(([x, y]) => [x, y]);
-        trailLine.setLatLngs(st.trail.map(([x, y]) => POS_LL(x, y)));
-        st.xteT = []; st.xteV = []; addXte(m.xte); break;
-      case "telemetry": st.tel = m; renderTelemetry(); break;
+        R.trail = m.trail.map(([x, y]) => [x, y]);
+        R.trailLine.setLatLngs(R.trail.map(([x, y]) => POS_LL(x, y)));
+        R.xteT = []; R.xteV = []; addXte(R, m.xte); break;
+      case "telemetry":
+        R.tel = m; drawVehicle(R);
+        if (isSel(R)) renderTelemetry(); else if (m.xte_tail) addXte(R, m.xte_tail);
+        break;
+      case "robots": st.rows = m.robots; renderList(); break;
       case "field": st.field = m; renderField(); break;
-      case "coverage": renderCoverage(m); break;
+      case "coverage": renderCoverage(R, m); break;
       case "reply": onReply(m); break;
-      case "notice": log(m.text, m.level === "error" ? "error" : "warn"); break;
+      case "notice": log(who(R) + m.text, m.level === "error" ? "error" : "warn"); break;
       case "system_error": {
-        const text = `robot reports: ${m.meaning} (system error 0x${m.code.toString(16).padStart(2, "0")})`;
+        const text = `${named(R) ? `robot ${R.id}` : "robot"} reports: ${m.meaning} (system error 0x${m.code.toString(16).padStart(2, "0")})`;
         log(text, "error"); toast(text); break;
       }
     }
@@ -207,6 +258,9 @@
     const p = st.pending.get(m.id);
     st.pending.delete(m.id);
     const label = p ? p.label : m.cmd;
+    if (m.per_robot && m.per_robot.length > 1) {   // the fleet Abort: each robot's answer
+      for (const r of m.per_robot) log(`${label} → ${r.robot_id}: ${r.text}`, r.ok ? "ok" : "error");
+    }
     if (m.ok) {
       if (m.cmd !== "drive") log(`${label}: ${m.text || "accepted"}`, "ok");
       if (m.cmd === "load_field" || m.cmd === "load_route") fitField();
@@ -221,21 +275,28 @@
   }
 
   // ------------------------------------------------------------------ rendering
+  function onLink(R) {
+    const l = R.link, name = named(R) ? ` ${R.id}` : "";
+    if (l.state === "lost") {
+      R.retryAt = l.retry_in_s == null ? null : Date.now() + 1000 * l.retry_in_s;
+      log(`link to the robot${name} lost: ${l.reason}`, "error");
+      if (isSel(R)) releaseAll();
+    } else if (l.state === "connected") {
+      log(`connected to the robot${name} at ${l.robot}`, "ok");
+    }
+    if (isSel(R)) renderLink();
+    renderBanner();
+  }
+
   function renderLink() {
     const l = st.link;
+    if (!l) return;
     document.body.dataset.link = l.state;
-    const pill = $("link-pill");
+    const pill = $("link-pill"), R = cur();
+    const name = named(R) ? `${R.id} (${l.robot})` : l.robot;
     pill.className = `pill link-${l.state}`;
-    pill.textContent = l.state === "connected" ? `robot ${l.robot}: connected`
-      : l.state === "lost" ? `robot ${l.robot}: LINK LOST` : `robot ${l.robot}: connecting…`;
-    if (l.state === "lost") {
-      st.retryAt = l.retry_in_s == null ? null : Date.now() + 1000 * l.retry_in_s;
-      log(`link to the robot lost: ${l.reason}`, "error");
-      releaseAll();
-    } else if (l.state === "connected") {
-      log(`connected to the robot at ${l.robot}`, "ok");
-    }
-    renderBanner();
+    pill.textContent = l.state === "connected" ? `robot ${name}: connected`
+      : l.state === "lost" ? `robot ${name}: LINK LOST` : `robot ${name}: connecting…`;
   }
 
   function renderBanner() {
@@ -244,16 +305,23 @@
       b.textContent = "Dashboard server unreachable — the page reconnects by itself. The robot's dead-man stops manual driving.";
       b.hidden = false; return;
     }
-    const l = st.link;
-    if (l && l.state !== "connected" && (l.state === "lost" || l.failures > 0 || l.connects > 0)) {
-      const wait = st.retryAt ? Math.max(0, (st.retryAt - Date.now()) / 1000) : 0;
+    const parts = [];
+    for (const R of st.robots.values()) {
+      const l = R.link;
+      if (!(l && l.state !== "connected" && (l.state === "lost" || l.failures > 0 || l.connects > 0))) continue;
+      const wait = R.retryAt ? Math.max(0, (R.retryAt - Date.now()) / 1000) : 0;
       const next = l.state === "lost" ? `retrying in ${wait.toFixed(1)} s` : "reconnecting now…";
-      b.textContent = `Link to the robot lost (${l.robot}): ${l.reason || "no connection"} — ${next}`;
-      b.hidden = false; return;
+      const name = named(R) ? ` ${R.id}` : "";
+      parts.push(`Link to the robot${name} lost (${l.robot}): ${l.reason || "no connection"} — ${next}`);
     }
-    b.hidden = true;
+    b.textContent = parts.join(" · ");
+    b.hidden = parts.length === 0;
   }
-  setInterval(() => { if (st.link && st.link.state === "lost") renderBanner(); }, 200);
+  setInterval(() => { for (const R of st.robots.values()) if (R.link && R.link.state === "lost") { renderBanner(); return; } }, 200);
+
+  function drawOtherRoute(R) {
+    R.routeLine.setLatLngs(isSel(R) ? [] : R.route.filter((p) => p.x !== null).map((p) => POS_LL(p.x, p.y)));
+  }
 
   function renderRoute() {
     const pts = st.route.filter((p) => p.x !== null);
@@ -307,16 +375,20 @@
       : f.draft.points.length ? `route ${f.draft.source}: ${f.draft.points.length} waypoints (not sent yet)` : "";
   }
 
-  function renderCoverage(m) {
-    if (m.reset) coverLayer.clearLayers();
+  // Each robot's strips in its colour; the Coverage line is the team's (the union).
+  function renderCoverage(R, m) {
+    if (m.colour) setColour(R, m.colour);
+    if (m.reset) R.cover.clearLayers();
     for (const poly of m.polygons) {
-      L.polygon(rings(poly), { pane: "coverage", stroke: false, fillColor: "#65a30d", fillOpacity: 0.45,
-        interactive: false }).addTo(coverLayer);
+      L.polygon(rings(poly), { pane: "coverage", stroke: false, fillColor: R.colour, fillOpacity: 0.45,
+        interactive: false }).addTo(R.cover);
     }
-    st.coverage = m;
+    R.coverage = m;
+    st.team = m.width_m === null ? null : m.team;
+    const t = st.team;
     $("f-coverage").textContent = m.width_m === null ? "– (plan and send a route)"
-      : `${m.ratio === null || m.ratio === undefined ? "–" : (100 * m.ratio).toFixed(2) + " %"} of the field, ` +
-        `${(m.covered_m2 || 0).toFixed(1)} m² at ${m.width_m} m`;
+      : `${t.ratio === null || t.ratio === undefined ? "–" : (100 * t.ratio).toFixed(2) + " %"} of the field, ` +
+        `${(t.covered_m2 || 0).toFixed(1)} m² at ${m.width_m} m`;
   }
 
   function fitField() {
@@ -354,20 +426,106 @@
   const set = (id, text) => { $(id).textContent = text; };
   const fix = (v, n, unit) => (v === null || v === undefined ? "–" : `${v.toFixed(n)} ${unit}`);
 
+  // Every robot on the map: its outline in its colour, its trail, its name in a fleet.
+  function drawVehicle(R) {
+    const p = R.tel.pose;
+    if (!p || p.x === null) return;
+    R.body.setLatLngs(vehicleShape(p.x, p.y, p.heading_rad));
+    R.dot.setLatLng(POS_LL(p.x, p.y));
+    R.label.setLatLng(POS_LL(p.x, p.y));
+    if (!map.hasLayer(R.body)) { R.body.addTo(map); R.dot.addTo(map); }
+    const showLabel = st.robots.size > 1 || st.rows.length > 1;
+    if (showLabel && !map.hasLayer(R.label)) {
+      R.label.addTo(map);
+      R.label.getElement().textContent = R.id;
+    }
+    const last = R.trail[R.trail.length - 1];
+    if (!last || Math.hypot(p.x - last[0], p.y - last[1]) >= TRAIL_STEP_M) {
+      R.trail.push([p.x, p.y]); R.trailLine.addLatLng(POS_LL(p.x, p.y));
+    }
+    if (!st.viewSet) {
+      const all = [...st.robots.values()];
+      if (all.length > 1 && all.every((r) => r.tel && r.tel.pose && r.tel.pose.x !== null)) fitRobots();
+      else if (all.length === 1) { map.setView(POS_LL(p.x, p.y), 4, { animate: false }); st.viewSet = true; }
+    }
+  }
+
+  function robotPoints() {
+    const pts = [];
+    for (const R of st.robots.values()) {
+      const p = R.tel && R.tel.pose;
+      if (p && p.x !== null) pts.push(POS_LL(p.x, p.y));
+    }
+    return pts;
+  }
+  function fitRobots() {
+    const pts = robotPoints();
+    if (!pts.length) return;
+    map.fitBounds(L.latLngBounds(pts).pad(0.5), { maxZoom: 4, animate: false });
+    st.viewSet = true;
+  }
+
+  // The robot list: the server's rows, drawn; a click selects the robot the controls aim at.
+  function renderList() {
+    for (const row of st.rows) setColour(robot(row.robot_id), row.colour);
+    const fleet = st.rows.length > 1;
+    document.body.dataset.fleet = fleet ? "yes" : "no";
+    $("fleet-panel").hidden = !fleet;
+    $("abort").textContent = fleet ? "ABORT ALL" : "ABORT";
+    $("abort").title = fleet ? "Stop every robot now (Abort to each; mode becomes manual). Key: Esc"
+      : "Stop the vehicle now (mode becomes manual). Key: Esc";
+    const body = $("robot-rows");
+    body.innerHTML = "";
+    for (const row of st.rows) {
+      const tr = document.createElement("tr");
+      tr.dataset.robot = row.robot_id;
+      tr.className = `${row.robot_id === st.sel ? "selected" : ""} link-row-${row.link}`;
+      tr.title = `${row.address}${row.last_error ? ` — last error: ${row.last_error}` : ""}` +
+        `${row.link_reason ? ` — ${row.link_reason}` : ""}`;
+      const cells = [row.robot_id, row.mode ?? "–", row.state, row.link,
+        row.errors ? `${row.errors}` : "0", row.covered_m2 === null ? "–" : `${row.covered_m2.toFixed(0)} m²`];
+      cells.forEach((text, i) => {
+        const td = document.createElement("td");
+        if (i === 0) {
+          const sw = document.createElement("span");
+          sw.className = "swatch"; sw.style.background = row.colour;
+          td.appendChild(sw);
+        }
+        td.appendChild(document.createTextNode(text));
+        if (i === 3) td.className = row.link === "connected" ? "good" : "bad";
+        if (i === 4 && row.errors) td.className = "bad";
+        if (i === 2 && row.state === "SAFETY STOP") td.className = "bad";
+        tr.appendChild(td);
+      });
+      tr.addEventListener("click", () => select(row.robot_id));
+      body.appendChild(tr);
+    }
+    for (const R of st.robots.values()) {
+      if (R.label.getElement()) R.label.getElement().style.color = R.colour;
+      R.body.setStyle({ weight: fleet && isSel(R) ? 3.5 : 1.5 });
+    }
+    $("sel-name").textContent = fleet ? `selected: ${st.sel}` : "";
+    $("sel-name").hidden = !fleet;
+  }
+
+  // Aim the panels and controls at another robot; a drive key held for the last one is released.
+  function select(id) {
+    if (!st.robots.has(id) || id === st.sel) return;
+    releaseAll();
+    st.sel = id;
+    for (const R of st.robots.values()) drawOtherRoute(R);
+    renderRoute();
+    renderLink();
+    if (st.tel) renderTelemetry();
+    $("save-route").href = `/api/route.csv?robot=${encodeURIComponent(id)}`;
+    renderList();
+  }
+
   function renderTelemetry() {
     const t = st.tel;
     const p = t.pose, g = t.guidance;
     if (p && p.x !== null) {
-      const th = p.heading_rad;
-      vehicleBody.setLatLngs(vehicleShape(p.x, p.y, th));
-      vehicleDot.setLatLng(POS_LL(p.x, p.y));
-      if (!map.hasLayer(vehicleBody)) { vehicleBody.addTo(map); vehicleDot.addTo(map); }
-      const last = st.trail[st.trail.length - 1];
-      if (!last || Math.hypot(p.x - last[0], p.y - last[1]) >= TRAIL_STEP_M) {
-        st.trail.push([p.x, p.y]); trailLine.addLatLng(POS_LL(p.x, p.y));
-      }
-      if (!st.viewSet) { map.setView(POS_LL(p.x, p.y), 4, { animate: false }); st.viewSet = true; }
-      else if ($("follow").checked) {
+      if ($("follow").checked && st.viewSet) {
         const inner = map.getBounds().pad(-0.2);
         if (!inner.contains(POS_LL(p.x, p.y))) map.panTo(POS_LL(p.x, p.y));
       }
@@ -412,7 +570,7 @@
       document.body.dataset.route = g.route_complete ? "complete" : g.route_active ? "driving" : "idle";
     }
     if (t.diagnostics) renderDiagnostics(t.diagnostics);
-    if (t.xte_tail) addXte(t.xte_tail);
+    if (t.xte_tail) addXte(cur(), t.xte_tail);
     renderActive();
   }
 
@@ -434,7 +592,11 @@
   }
 
   // ------------------------------------------------------------------ controls
-  $("abort").addEventListener("click", () => command("abort", {}, "ABORT"));
+  // The header's Abort is the whole fleet's (one robot: that robot's); the Mode panel has the
+  // selected robot's own.
+  const fleetAbort = () => command("fleet_abort", {}, st.rows.length > 1 ? "ABORT ALL" : "ABORT");
+  $("abort").addEventListener("click", fleetAbort);
+  $("abort-one").addEventListener("click", () => command("abort", {}, "abort"));
   for (const b of document.querySelectorAll("[data-mode]")) {
     b.addEventListener("click", () => command("set_mode", { mode: b.dataset.mode }, `set mode ${b.dataset.mode}`));
   }
@@ -442,7 +604,7 @@
   $("clear-route").addEventListener("click", () => command("clear_waypoints", {}, "clear route"));
   $("fit").addEventListener("click", () => {
     const pts = st.route.filter((p) => p.x !== null).map((p) => POS_LL(p.x, p.y));
-    if (st.tel && st.tel.pose && st.tel.pose.x !== null) pts.push(POS_LL(st.tel.pose.x, st.tel.pose.y));
+    pts.push(...robotPoints());
     if (pts.length) map.fitBounds(L.latLngBounds(pts).pad(0.2), { maxZoom: 5 });
   });
   $("field-file").addEventListener("change", (ev) => { const f = ev.target.files[0]; if (f) loadFile(f); ev.target.value = ""; });
@@ -494,7 +656,7 @@
   }
   const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight"]);
   window.addEventListener("keydown", (ev) => {
-    if (ev.key === "Escape") { ev.preventDefault(); command("abort", {}, "ABORT"); return; }
+    if (ev.key === "Escape") { ev.preventDefault(); fleetAbort(); return; }
     if (!DRIVE_KEYS.has(ev.key) || ev.target instanceof HTMLInputElement) return;
     ev.preventDefault();
     press(ev.key);
@@ -508,15 +670,22 @@
 
   // For the browser tests and the curious: the live objects.
   window.altar = {
-    map, st, vehicleDot,
-    vehicle: () => (map.hasLayer(vehicleDot) ? vehicleDot.getLatLng() : null),
+    map, st, select,
+    vehicle: () => { const R = cur(); return R && map.hasLayer(R.dot) ? R.dot.getLatLng() : null; },
+    // Every robot's marker as drawn: its fill colour and position.
+    markers: () => [...st.robots.values()].filter((R) => map.hasLayer(R.body)).map((R) => {
+      const ll = R.dot.getLatLng();
+      return { id: R.id, fill: R.body.options.fillColor, x: ll.lng, y: ll.lat, trail: R.trail.length };
+    }),
+    coverageFills: () => [...st.robots.values()].flatMap((R) => R.cover.getLayers().map((l) => [R.id, l.options.fillColor])),
     plotPoints: () => st.xteV.filter((v) => v !== null).length,
     toContainer: (x, y) => map.latLngToContainerPoint(POS_LL(x, y)),
     fieldInfo: () => ({
       boundary: fieldLayer.getLayers().length, lines: rowLayer.getLayers().length,
       rows: st.field ? st.field.rows.length : 0, headlands: st.field ? st.field.headlands.length : 0,
       fence: fenceLayer.getLayers().length, draft: st.field ? st.field.draft.points.length : 0,
-      coverage: coverLayer.getLayers().length, ratio: st.coverage ? st.coverage.ratio : null,
+      coverage: [...st.robots.values()].reduce((n, R) => n + R.cover.getLayers().length, 0),
+      ratio: st.team ? st.team.ratio : null,
     }),
   };
 })();
