@@ -100,6 +100,7 @@ class Coverage:
         self.covered: BaseGeometry = Polygon()
         self._run: list[XY] = []  # poses of the working pass being driven
         self._flushed = 0  # how many of them are in `covered`
+        self._pending: list[BaseGeometry] = []  # swept, not yet taken for the pages
         self.version = 0
 
     def pose(self, x: float, y: float, working: bool) -> None:
@@ -124,14 +125,15 @@ class Coverage:
             return None
         self.covered = shapely.union(self.covered, strip)
         self.version += 1
+        # Kept for take_new: a pass that ends between two takes still reaches the pages.
+        self._pending.append(strip)
         return strip
 
     def take_new(self) -> list[dict[str, Any]]:
         """The strips swept since the last call, as polygons for the page."""
-        strip = self._flush()
-        if strip is None:
-            return []
-        return _polygons(shapely.simplify(strip, COVER_SIMPLIFY_M))
+        self._flush()
+        strips, self._pending = self._pending, []
+        return [p for s in strips for p in _polygons(shapely.simplify(s, COVER_SIMPLIFY_M))]
 
     def figures(self) -> dict[str, Any]:
         covered_m2 = float(self.covered.area)

@@ -369,6 +369,8 @@
     draftLine.setLatLngs(ring(f.draft.points));
     $("field-name").textContent = f.source ? `(${f.source}${f.field_m2 ? `, ${(f.field_m2 / 1e4).toFixed(2)} ha` : ""})` : "";
     const s = f.summary;
+    // A new plan (from the form or `--width` at start): the form shows its width.
+    if (s && JSON.stringify(s) !== st.planShown) { st.planShown = JSON.stringify(s); $("plan-width").value = s.width_m; }
     $("plan-summary").textContent = s
       ? `${s.rows} rows at ${s.angle_deg.toFixed(1)}° (${s.pattern}), ${s.headland_passes} headland passes, ` +
         `${s.waypoints} waypoints, ${s.distance_m.toFixed(0)} m, work ${(s.work_time_s / 60).toFixed(1)} min + turns ${(s.turn_time_s / 60).toFixed(1)} min`
@@ -483,7 +485,7 @@
       tr.title = `${row.address}${row.last_error ? ` — last error: ${row.last_error}` : ""}` +
         `${row.link_reason ? ` — ${row.link_reason}` : ""}`;
       const cells = [row.robot_id, row.mode ?? "–", row.state, row.link,
-        row.errors ? `${row.errors}` : "0", row.covered_m2 === null ? "–" : `${row.covered_m2.toFixed(0)} m²`];
+        row.errors ? `${row.errors}` : "0", row.covered_m2 === null ? "–" : row.covered_m2.toFixed(0)];
       cells.forEach((text, i) => {
         const td = document.createElement("td");
         if (i === 0) {
