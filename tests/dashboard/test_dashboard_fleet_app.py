@@ -126,15 +126,16 @@ def _altar(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_cli_names_bad_fleet_arguments(tmp_path: Any) -> None:
-    r = _altar("dashboard", "--robot", "a=127.0.0.1:7310", "--robot", "a=127.0.0.1:7311")
-    assert r.returncode == 2 and "the name 'a' is given twice" in r.stderr
-    r = _altar("dashboard", "--robot", "a b=127.0.0.1:7310")
-    assert r.returncode == 2 and "letters, digits, - and _" in r.stderr
-    r = _altar("dashboard", "--robot", "a=127.0.0.1:7310", "--width", "3")
-    assert r.returncode == 2 and "--width needs --field FILE" in r.stderr
     field = tmp_path / "f.wkt"
     field.write_text("POLYGON ((9.986 57.0147, 9.9866 57.0147, 9.9866 57.015, 9.986 57.0147))")
-    r = _altar("dashboard", "--robot", "a=127.0.0.1:7310", "--field", str(field), "--width", "-1")
-    assert r.returncode == 2 and "--width -1.0 must be a positive" in r.stderr
-    for r in (r,):
-        assert "Traceback" not in r.stderr
+    a = ("--robot", "a=127.0.0.1:7310")
+    cases = [
+        ((*a, "--robot", "a=127.0.0.1:7311"), "the name 'a' is given twice"),
+        (("--robot", "a b=127.0.0.1:7310"), "letters, digits, - and _"),
+        ((*a, "--width", "3"), "--width needs --field FILE"),
+        ((*a, "--field", str(field), "--width", "-1"), "--width -1.0 must be a positive"),
+    ]
+    for args, expected in cases:
+        r = _altar("dashboard", *args)
+        assert r.returncode == 2 and expected in r.stderr, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -97,9 +97,11 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
         origin = url.rstrip("/")
         page.on(
             "request",
-            lambda r: None
-            if r.url.startswith((origin, origin.replace("http", "ws"), "data:"))
-            else foreign.append(r.url),
+            lambda r: (
+                None
+                if r.url.startswith((origin, origin.replace("http", "ws"), "data:"))
+                else foreign.append(r.url)
+            ),
         )
         await page.goto(url)
         # Three robots in the list and on the map, each in its own colour.
@@ -156,7 +158,7 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
 
             moved = (
                 "starts => window.altar.markers().every(m =>"
-                " Math.hypot(m.x - starts[m.id][0], m.y - starts[m.id][1]) > 2 && m.trail > 10)"
+                " Math.hypot(m.x - starts[m.id][0], m.y - starts[m.id][1]) > 5 && m.trail > 30)"
             )
             await page.wait_for_function(moved, arg=STARTS, timeout=15_000)
             painted = (
@@ -166,6 +168,10 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
             await page.wait_for_function(painted, timeout=10_000)
             cover = await page.evaluate("window.altar.coverageFills()")
             assert all(fill == fills[n] for n, fill in cover)
+            ctl = await page.eval_on_selector_all(
+                "#robot-rows tr", "rows => rows.map(r => r.children[4].textContent)"
+            )
+            assert ctl == ["here", "here", "other"]  # c is held by the other MCC
             await page.evaluate("document.querySelector('aside').scrollTop = 0")
             await page.screenshot(path=str(artifacts / "dashboard-fleet-driving.png"))
             for n in names:

@@ -129,7 +129,9 @@ def test_the_fleet_abort_says_which_robot_accepted():
     lost = {"ok": False, "text": "no link to the robot (h:1): lost"}
     part = fleet_abort_reply([("a", ok), ("b", lost), ("c", ok)])
     assert not part["ok"]
-    assert part["text"] == "NOT accepted by b: no link to the robot (h:1): lost (accepted by 2 of 3)"
+    assert part["text"] == (
+        "NOT accepted by b: no link to the robot (h:1): lost (accepted by 2 of 3)"
+    )
     assert [p["ok"] for p in part["per_robot"]] == [True, False, True]
 
 

@@ -485,6 +485,7 @@
       tr.title = `${row.address}${row.last_error ? ` — last error: ${row.last_error}` : ""}` +
         `${row.link_reason ? ` — ${row.link_reason}` : ""}`;
       const cells = [row.robot_id, row.mode ?? "–", row.state, row.link,
+        row.holds_control === null ? "–" : row.holds_control ? "here" : "other",
         row.errors ? `${row.errors}` : "0", row.covered_m2 === null ? "–" : row.covered_m2.toFixed(0)];
       cells.forEach((text, i) => {
         const td = document.createElement("td");
@@ -495,7 +496,7 @@
         }
         td.appendChild(document.createTextNode(text));
         if (i === 3) td.className = row.link === "connected" ? "good" : "bad";
-        if (i === 4 && row.errors) td.className = "bad";
+        if (i === 5 && row.errors) td.className = "bad";
         if (i === 2 && row.state === "SAFETY STOP") td.className = "bad";
         tr.appendChild(td);
       });
