@@ -519,6 +519,9 @@
     for (const R of st.robots.values()) drawOtherRoute(R);
     renderRoute();
     renderLink();
+    // The panels are the new robot's: blank until it has reported.
+    for (const dd of document.querySelectorAll("aside dd")) if (dd.id !== "f-coverage") { dd.textContent = "–"; dd.className = ""; }
+    for (const mk of [gpsMarker, aimMarker, aimLine]) mk.remove();
     if (st.tel) renderTelemetry();
     $("save-route").href = `/api/route.csv?robot=${encodeURIComponent(id)}`;
     renderList();
@@ -547,6 +550,7 @@
       $("v-battery").className = t.battery.state === 3 ? "bad" : "";
     }
     if (t.gps) { gpsMarker.setLatLng(POS_LL(t.gps.x, t.gps.y)); if (!map.hasLayer(gpsMarker)) gpsMarker.addTo(map); }
+    else gpsMarker.remove();
     if (t.aim && p && p.x !== null) {
       aimMarker.setLatLng(POS_LL(t.aim.x, t.aim.y));
       aimLine.setLatLngs([POS_LL(p.x, p.y), POS_LL(t.aim.x, t.aim.y)]);
