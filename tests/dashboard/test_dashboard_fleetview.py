@@ -148,6 +148,11 @@ def test_working_segments_of_the_whole_plan_a_share_of_it_and_another_route():
     # As the supervisor sends a share: from the robot's start, half a row, the turn, a row.
     share = [(-5.0, -5.0), mid, b, c, d]
     assert working_mask(share, plan) == (False, True, False, True)
+    # A row run on past its end (as the supervisor does, by up to half a width) is still work;
+    # a segment crossing the rows is not.
+    run_on = (a[0], a[1] - 0.5 * plan.width_m if a[1] < b[1] else a[1] + 0.5 * plan.width_m)
+    across = (b[0] + 2.0 * plan.width_m, b[1] - 2.0 if b[1] > a[1] else b[1] + 2.0)
+    assert working_mask([run_on, b, across], plan) == (True, False)
     # A route that has nothing to do with the plan is all work (as the single-robot view had it).
     assert working_mask([(-5.0, -5.0), (-9.0, -5.0), (-9.0, -9.0)], plan) == (True, True)
     assert working_mask([(1.0, 1.0)], plan) == ()
@@ -202,3 +207,46 @@ def test_coverage_is_painted_per_robot_in_its_colour_and_summed_for_the_team():
     assert full[0]["team"]["covered_m2"] == pytest.approx(row_m2, rel=1e-3)
     fc.reset("b")
     assert fc.covered_m2("b") == 0.0 and fc.covered_m2("a") == pytest.approx(row_m2, rel=1e-3)
+
+
+def test_the_supervisors_shares_are_recognised_as_work():
+    """Routes as `altar fleet run` sends them (the supervisor's grants, driven by the ideal team
+    of tests/fleet): every row and headland piece is seen as work; what else is, is a transit
+    the supervisor sends along worked rows or passes (the protocol carries no segment kinds)."""
+    import importlib.util
+    import math
+    from pathlib import Path
+
+    from shapely.geometry import box
+
+    from altar.field.plan import PlanRequest, plan_field
+    from altar.fleet.supervisor import Supervisor
+    from altar.vehicle.params import ROBUROC4
+
+    path = Path(__file__).resolve().parents[1] / "fleet" / "kinematic.py"
+    spec = importlib.util.spec_from_file_location("fleet_kinematic", path)
+    assert spec is not None and spec.loader is not None
+    kinematic = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kinematic)
+    plan = plan_field(box(0.0, 0.0, 80.0, 24.0), PlanRequest(3.0, angle_deg=90.0), ROBUROC4)
+    for n in (2, 3):
+        names = [f"r{i}" for i in range(n)]
+        sup = Supervisor(plan, names, ROBUROC4)
+        starts = [sup.default_start(k) for k in range(n)]
+        assert kinematic.run_team(sup, names, starts, speed_mps=2.5, dt=0.5)["finished"]
+        worked = 0.0
+        for name in names:
+            r = sup.robots[name]
+            pts, kinds = list(r.path.points[: r.sent]), list(r.path.kinds[: r.sent - 1])
+            mask = working_mask(pts, plan)
+            for i, (kind, work) in enumerate(zip(kinds, mask, strict=True)):
+                if kind in ("row", "headland"):
+                    assert work, (n, name, i, kind)
+                    worked += math.dist(pts[i], pts[i + 1])
+                elif work:
+                    assert kind == "transit", (n, name, i, kind)
+        assert worked >= 0.99 * sum(
+            math.dist(plan.waypoints[i], plan.waypoints[i + 1])
+            for i, k in enumerate(plan.kinds)
+            if k in ("row", "headland")
+        )

@@ -7,9 +7,11 @@ robot commands carry it back (`resolve_target`).
 
 Coverage is painted per robot: each robot sweeps the plan's width along its own working poses,
 in its colour. Which of a robot's segments are working: the plan's kinds when the robot holds the
-whole plan's route (as the single-robot view did); else, when some of its segments lie on the
+whole plan's route (as the single-robot view did); else, when some of its segments lie along the
 plan's rows or headland passes (a share of the plan, as `altar fleet run` sends), exactly those;
-else (a route unrelated to the plan) every segment.
+else (a route unrelated to the plan) every segment. The protocol carries no segment kinds, so a
+transit the supervisor sends along a worked row or pass (to park, or round the innermost pass)
+counts as work too: it paints ground already covered, so the team's figure does not change.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from altar.dashboard.fieldview import SAME_ROUTE_M, Coverage
@@ -43,7 +45,7 @@ PALETTE = (
     "#0d9488",
     "#57534e",
 )
-#: A robot's segment lies on a plan segment when both its ends are this close to it (m): the
+#: How far (m) a robot's segment may be from a plan segment and still lie along it: the
 #: supervisor cuts the plan's own polylines, and lat/lon f64 brings the points back to < 1 mm.
 ON_PLAN_M = 2 * SAME_ROUTE_M
 _NAME = re.compile(r"[A-Za-z0-9_-]{1,32}")
@@ -208,7 +210,11 @@ def fleet_abort_reply(results: Sequence[tuple[str, dict[str, Any]]]) -> dict[str
 
 # -------------------------------------------------------------------- coverage by robot
 def working_mask(route_xy: Sequence[XY | None], plan: FieldPlan) -> tuple[bool, ...]:
-    """Per segment of a robot's route (map metres): is it work? See the module docstring."""
+    """Per segment of a robot's route (map metres): is it work? See the module docstring.
+
+    A segment lies on a plan segment when both its ends are within `ON_PLAN_M` of that plan
+    segment's line and its midpoint within `ON_PLAN_M` of the segment itself: the supervisor
+    cuts the plan's rows and passes at hold points and runs them on past their ends."""
     n = max(0, len(route_xy) - 1)
     if len(route_xy) == len(plan.waypoints) and all(
         p is not None and math.dist(p, q) <= SAME_ROUTE_M
@@ -217,18 +223,29 @@ def working_mask(route_xy: Sequence[XY | None], plan: FieldPlan) -> tuple[bool, 
         return tuple(k in WORKING_KINDS for k in plan.kinds)
     if n == 0:
         return ()
-    working = [i for i, k in enumerate(plan.kinds) if k in WORKING_KINDS]
-    wp = plan.waypoints
-    lines = [LineString([wp[i], wp[i + 1]]) for i in working]
-    if not lines or any(p is None for p in route_xy):
+    wp = np.asarray(plan.waypoints, dtype=float)
+    working = np.array([i for i, k in enumerate(plan.kinds) if k in WORKING_KINDS], dtype=int)
+    if len(working) == 0 or any(p is None for p in route_xy):
         return (True,) * n
-    tree = shapely.STRtree(lines)
-    points = shapely.points(np.asarray(route_xy, dtype=float))
-    hits = tree.query(points, predicate="dwithin", distance=ON_PLAN_M)
-    near: list[set[int]] = [set() for _ in route_xy]
-    for point, line in zip(hits[0], hits[1], strict=True):
-        near[int(point)].add(int(line))
-    mask = tuple(bool(near[i] & near[i + 1]) and route_xy[i] != route_xy[i + 1] for i in range(n))
+    a, b = wp[working], wp[working + 1]
+    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    pts = np.asarray(route_xy, dtype=float)
+    p, q = pts[:-1], pts[1:]
+    hits = tree.query(shapely.points((p + q) / 2.0), predicate="dwithin", distance=ON_PLAN_M)
+    seg, line = hits[0], hits[1]
+    d = b[line] - a[line]
+    length = np.hypot(d[:, 0], d[:, 1])
+    ok = length > 0.0
+
+    def off_line(x: Any) -> Any:
+        r = x[seg] - a[line]
+        return np.abs(r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0]) / np.where(ok, length, 1.0)
+
+    along = ok & (off_line(p) <= ON_PLAN_M) & (off_line(q) <= ON_PLAN_M)
+    moving = np.hypot(*(q - p).T) > 1e-6
+    flags = np.zeros(n, dtype=bool)
+    flags[seg[along]] = True
+    mask = tuple(bool(f) for f in flags & moving)
     return mask if any(mask) else (True,) * n
 
 
