@@ -228,7 +228,8 @@ def working_mask(route_xy: Sequence[XY | None], plan: FieldPlan) -> tuple[bool, 
     if len(working) == 0 or any(p is None for p in route_xy):
         return (True,) * n
     a, b = wp[working], wp[working + 1]
-    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    lines = np.atleast_1d(shapely.linestrings(np.stack([a, b], axis=1)))
+    tree = shapely.STRtree(lines)
     pts = np.asarray(route_xy, dtype=float)
     p, q = pts[:-1], pts[1:]
     hits = tree.query(shapely.points((p + q) / 2.0), predicate="dwithin", distance=ON_PLAN_M)
