@@ -228,7 +228,8 @@ def working_mask(route_xy: Sequence[XY | None], plan: FieldPlan) -> tuple[bool, 
     if len(working) == 0 or any(p is None for p in route_xy):
         return (True,) * n
     a, b = wp[working], wp[working + 1]
-    lines = np.atleast_1d(shapely.linestrings(np.stack([a, b], axis=1)))
+    # An array of lines for an array of coordinate pairs (shapely's stubs say "or one line").
+    lines: Any = shapely.linestrings(np.stack([a, b], axis=1))
     tree = shapely.STRtree(lines)
     pts = np.asarray(route_xy, dtype=float)
     p, q = pts[:-1], pts[1:]
