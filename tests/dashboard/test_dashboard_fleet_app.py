@@ -139,3 +139,58 @@ def test_cli_names_bad_fleet_arguments(tmp_path: Any) -> None:
         r = _altar("dashboard", *args)
         assert r.returncode == 2 and expected in r.stderr, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_demo_web_fleet_starts_its_robots_and_stops_them_all() -> None:
+    import re
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    r = _altar("demo-web", "--robots", "9")
+    assert r.returncode == 2 and "--robots 9 is above 8" in r.stderr
+    r = _altar("demo-web", "--robots", "2", "--scenario", "x.toml")
+    assert r.returncode == 2 and "not --scenario" in r.stderr
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "altar.cli", "demo-web", "--robots", "2", "--listen", "127.0.0.1:0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        text = ""
+        deadline = time.monotonic() + 30.0
+        while "open http" not in text:
+            assert time.monotonic() < deadline, text
+            line = proc.stdout.readline()
+            assert line, text
+            text += line
+        found = re.findall(r"robot r\d \(serve-fake\) on 127\.0\.0\.1:(\d+)", text)
+        ports = [int(p) for p in found]
+        assert len(ports) == 2
+        url = re.search(r"open (http://\S+)", text)[1]  # type: ignore[index]
+        rows: list[dict[str, Any]] = []
+        while not (len(rows) == 2 and all(r["link"] == "connected" for r in rows)):
+            assert time.monotonic() < deadline, rows
+            with urllib.request.urlopen(url + "api/state", timeout=5) as resp:
+                rows = json.loads(resp.read())[-1]["robots"]
+            time.sleep(0.05)
+        assert [r["robot_id"] for r in rows] == ["r1", "r2"]
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=10) == 0
+        for port in ports:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=2).close()
+            except ConnectionRefusedError:
+                continue
+            raise AssertionError(f"the robot on {port} outlived demo-web")
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
