@@ -50,7 +50,7 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
         try:
             for name, (x, y) in STARTS.items():
                 lat, lon = FRAME.to_latlon(x, y)
-                args = ["serve-fake", "--time-scale", "2", "--listen", "127.0.0.1:0"]
+                args = ["serve-fake", "--time-scale", "1.5", "--listen", "127.0.0.1:0"]
                 robots[name], line = await start(
                     [*args, "--start", f"{lat!r},{lon!r}"],
                     r"listening on (\S+):(\d+)",
@@ -172,6 +172,17 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
                 "#robot-rows tr", "rows => rows.map(r => r.children[4].textContent)"
             )
             assert ctl == ["here", "here", "other"]  # c is held by the other MCC
+            # Selected by a click on its marker, c refuses this page's commands (the other MCC
+            # holds its control), and the page says so.
+            c_at = next(m for m in await page.evaluate("window.altar.markers()") if m["id"] == "c")
+            await click_at(c_at["x"], c_at["y"])
+            await page.locator("#sel-name", has_text="selected: c").wait_for(timeout=3000)
+            assert len((await obs["c"].client.get_waypoints()).points) == 2  # no waypoint added
+            await page.click("#mode-manual")
+            toast = page.locator("#toast", has_text="c: set mode manual REFUSED")
+            await toast.wait_for(timeout=5000)
+            assert "another MCC may hold control" in await toast.inner_text()
+            assert await obs["c"].client.get_mode() == Mode.AUTO
             await page.evaluate("document.querySelector('aside').scrollTop = 0")
             await page.screenshot(path=str(artifacts / "dashboard-fleet-driving.png"))
             for n in names:

@@ -109,7 +109,7 @@
       id, colour, link: null, tel: null, route: [], trail: [], xteT: [], xteV: [], coverage: null,
       retryAt: null,
       body: L.polygon([], { pane: "vehicle", color: "#111827", weight: 1.5, fillColor: colour,
-        fillOpacity: 0.85, interactive: false }),
+        fillOpacity: 0.85, interactive: false, bubblingMouseEvents: false }),
       dot: L.circleMarker([0, 0], { pane: "vehicle", radius: 4, color: "#111827",
         fillColor: "#fff", fillOpacity: 1, weight: 2, interactive: false }),
       label: L.marker([0, 0], { pane: "vehicle", interactive: false, icon: L.divIcon({
@@ -119,6 +119,8 @@
         interactive: false }).addTo(map),
       cover: L.layerGroup().addTo(coverLayer),
     };
+    // In a fleet a click on a robot selects it (and adds no waypoint there).
+    R.body.on("click", () => select(id));
     st.robots.set(id, R);
     if (st.sel === null) st.sel = id;
     return R;
@@ -277,6 +279,7 @@
   // ------------------------------------------------------------------ rendering
   function onLink(R) {
     const l = R.link, name = named(R) ? ` ${R.id}` : "";
+    R.body.setStyle({ fillOpacity: l.state === "connected" ? 0.85 : 0.3 });   // a robot not heard
     if (l.state === "lost") {
       R.retryAt = l.retry_in_s == null ? null : Date.now() + 1000 * l.retry_in_s;
       log(`link to the robot${name} lost: ${l.reason}`, "error");
@@ -504,6 +507,10 @@
       body.appendChild(tr);
     }
     for (const R of st.robots.values()) {
+      if (fleet && !R.body.options.interactive) {   // Leaflet reads it when the layer is added
+        R.body.options.interactive = true;
+        if (map.hasLayer(R.body)) { R.body.remove(); R.body.addTo(map); }
+      }
       if (R.label.getElement()) R.label.getElement().style.color = R.colour;
       R.body.setStyle({ weight: fleet && isSel(R) ? 3.5 : 1.5 });
     }
