@@ -6,8 +6,14 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
+import signal
+import socket
 import subprocess
 import sys
+import time
+import urllib.error
+import urllib.request
 from typing import Any
 
 from websockets.asyncio.client import ClientConnection, connect
@@ -27,6 +33,17 @@ async def _next(ws: ClientConnection, kind: str, **match: Any) -> dict[str, Any]
             msg = json.loads(await ws.recv())
             if msg["type"] == kind and all(msg.get(k) == v for k, v in match.items()):
                 return msg  # type: ignore[no-any-return]
+
+
+async def _get(url: str) -> tuple[int, bytes]:
+    def fetch() -> tuple[int, bytes]:
+        try:
+            with urllib.request.urlopen(url, timeout=5) as r:
+                return r.status, r.read()
+        except urllib.error.HTTPError as e:
+            return e.code, e.read()
+
+    return await asyncio.to_thread(fetch)
 
 
 async def _cmd(ws: ClientConnection, id_: int, cmd: str, **args: Any) -> dict[str, Any]:
@@ -52,13 +69,13 @@ def test_two_robots_one_page_commands_reach_only_their_robot_and_abort_reaches_a
         try:
             url = await asyncio.wait_for(ready, 5.0)
             async with connect(url.replace("http", "ws") + "ws") as ws:
-                await asyncio.wait_for(scenario(ws, robots), 20.0)
+                await asyncio.wait_for(scenario(ws, robots, url), 20.0)
         finally:
             web.cancel()
             for s in servers.values():
                 await s.close()
 
-    async def scenario(ws: ClientConnection, robots: dict[str, FakeRobot]) -> None:
+    async def scenario(ws: ClientConnection, robots: dict[str, FakeRobot], url: str) -> None:
         snap = [json.loads(await ws.recv()) for _ in range(3 * 4 + 1 + 1 + 3 + 1)]
         kinds = [(m["type"], m.get("robot_id")) for m in snap]
         assert kinds[:5] == [
@@ -101,6 +118,11 @@ def test_two_robots_one_page_commands_reach_only_their_robot_and_abort_reaches_a
         while row["robots"][1]["mode"] != "auto":
             row = await _next(ws, "robots")
         assert row["robots"][1]["route_points"] == 2 and row["robots"][0]["mode"] == "manual"
+        # Each robot's route as CSV; the first robot's by default.
+        for query, lines in (("?robot=b", 3), ("?robot=a", 1), ("", 1)):
+            status, body = await _get(url + "api/route.csv" + query)
+            assert status == 200 and len(body.decode().strip().splitlines()) == lines, query
+        assert (await _get(url + "api/route.csv?robot=nope"))[0] == 404
 
         # The fleet Abort: each robot's answer; the one that is down is named.
         r = await _cmd(ws, 20, "fleet_abort")
@@ -142,12 +164,6 @@ def test_cli_names_bad_fleet_arguments(tmp_path: Any) -> None:
 
 
 def test_demo_web_fleet_starts_its_robots_and_stops_them_all() -> None:
-    import re
-    import signal
-    import socket
-    import time
-    import urllib.request
-
     r = _altar("demo-web", "--robots", "9")
     assert r.returncode == 2 and "--robots 9 is above 8" in r.stderr
     r = _altar("demo-web", "--robots", "2", "--scenario", "x.toml")
