@@ -250,3 +250,19 @@ def test_the_supervisors_shares_are_recognised_as_work():
             for i, k in enumerate(plan.kinds)
             if k in ("row", "headland")
         )
+
+
+def test_robots_share_one_map_frame_fixed_by_whichever_reports_first():
+    from altar.dashboard.telemetry import MapFrame, Telemetry
+    from altar.protocol import PoseStatus
+
+    shared = MapFrame()
+    a, b = Telemetry(map_frame=shared), Telemetry(map_frame=shared)
+    lat, lon = FRAME.to_latlon(10.0, 5.0)
+    b.apply(PoseStatus(lat, lon, 0.0, 0.0, 3, 12), 0.0)  # b reports first: its pose is the origin
+    lat, lon = FRAME.to_latlon(16.0, 5.0)
+    a.apply(PoseStatus(lat, lon, 0.0, 0.0, 3, 12), 0.1)
+    assert a.frame is b.frame is shared.frame and shared.frame is not None
+    assert a.live_message(0.2)["pose"]["x"] == pytest.approx(6.0, abs=1e-3)
+    assert b.live_message(0.2)["pose"]["x"] == pytest.approx(0.0, abs=1e-3)
+    assert Telemetry(origin=(57.0, 10.0)).frame is not None  # alone, as before

@@ -60,6 +60,8 @@ CLIENT_QUEUE = 2000
 COVERAGE_PERIOD_S = 0.5
 #: Page commands the dashboard runs itself (field work); the others go to the robot.
 FIELD_COMMANDS = frozenset({"load_field", "plan", "load_route", "send_route"})
+#: Of those, the ones for no robot (send_route goes to the robot the page names).
+ROBOTLESS_COMMANDS = FIELD_COMMANDS - {"send_route"}
 
 
 class Hub:
@@ -233,13 +235,13 @@ class Dashboard:
             return fleet_abort_reply([(u.name, r) for u, r in zip(units, replies, strict=True)])
         reply: dict[str, Any] = {"type": "reply", "cmd": name, "ok": False}
         unit = None
-        if name not in FIELD_COMMANDS - {"send_route"}:
+        if name not in ROBOTLESS_COMMANDS:
             try:
                 unit = self.units[resolve_target(msg, self.names)]
             except ValueError as e:
                 reply["text"] = str(e)
                 return reply
-            if name != "send_route":
+            if name not in FIELD_COMMANDS:
                 return unit.tag(await unit.link.command(name, msg))
         t, f = self.telemetry, self.fields
         try:
