@@ -98,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         except ScenarioError as e:
             print(f"altar demo-web: {e}", file=sys.stderr)
             return 2
+    if args.robots > 1:
+        return asyncio.run(_fleet_demo(args, listen))
     return asyncio.run(_demo(args, listen))
 
 
@@ -153,9 +155,6 @@ async def _stop(proc: Any) -> None:
 async def _demo(args: argparse.Namespace, listen: tuple[str, int]) -> int:
     from altar.dashboard.app import Dashboard
     from altar.dashboard.serve import serve
-
-    if args.robots > 1:
-        return await _fleet_demo(args, listen)
 
     # The in-memory robot stands in for a simulated robot that cannot start, but not for a
     # scenario the user asked for: that would silently show another world.
