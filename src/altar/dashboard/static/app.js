@@ -448,11 +448,24 @@
     if (!last || Math.hypot(p.x - last[0], p.y - last[1]) >= TRAIL_STEP_M) {
       R.trail.push([p.x, p.y]); R.trailLine.addLatLng(POS_LL(p.x, p.y));
     }
-    if (!st.viewSet) {
-      const all = [...st.robots.values()];
-      if (all.length > 1 && all.every((r) => r.tel && r.tel.pose && r.tel.pose.x !== null)) fitRobots();
-      else if (all.length === 1) { map.setView(POS_LL(p.x, p.y), 4, { animate: false }); st.viewSet = true; }
+    initialView();
+  }
+
+  // The first view, once the robot list says how many robots there are: one robot, centred on
+  // it; a fleet, fitted to every robot that is connected and has a pose (one that is down is not
+  // waited for; Fit view takes it in later).
+  function initialView() {
+    if (st.viewSet || !st.rows.length) return;
+    const all = st.rows.map((r) => st.robots.get(r.robot_id)).filter((R) => R);
+    const hasPose = (R) => R.tel && R.tel.pose && R.tel.pose.x !== null;
+    if (all.length === 1) {
+      if (!hasPose(all[0])) return;
+      const p = all[0].tel.pose;
+      map.setView(POS_LL(p.x, p.y), 4, { animate: false }); st.viewSet = true;
+      return;
     }
+    const up = all.filter((R) => R.link && R.link.state === "connected");
+    if (up.length && up.every(hasPose)) fitRobots();
   }
 
   function robotPoints() {
@@ -473,6 +486,7 @@
   // The robot list: the server's rows, drawn; a click selects the robot the controls aim at.
   function renderList() {
     for (const row of st.rows) setColour(robot(row.robot_id), row.colour);
+    initialView();
     const fleet = st.rows.length > 1;
     document.body.dataset.fleet = fleet ? "yes" : "no";
     $("fleet-panel").hidden = !fleet;
