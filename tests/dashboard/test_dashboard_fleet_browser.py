@@ -168,6 +168,8 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
             await page.wait_for_function(painted, timeout=10_000)
             cover = await page.evaluate("window.altar.coverageFills()")
             assert all(fill == fills[n] for n, fill in cover)
+            await page.evaluate("document.querySelector('aside').scrollTop = 0")
+            await page.screenshot(path=str(artifacts / "dashboard-fleet-driving.png"))
             ctl = await page.eval_on_selector_all(
                 "#robot-rows tr", "rows => rows.map(r => r.children[4].textContent)"
             )
@@ -183,8 +185,6 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
             await toast.wait_for(timeout=5000)
             assert "another MCC may hold control" in await toast.inner_text()
             assert await obs["c"].client.get_mode() == Mode.AUTO
-            await page.evaluate("document.querySelector('aside').scrollTop = 0")
-            await page.screenshot(path=str(artifacts / "dashboard-fleet-driving.png"))
             for n in names:
                 await until(lambda n=n: _done((obs[n].speed or 0.0) > 0.5), 5.0, f"{n} driving")
 

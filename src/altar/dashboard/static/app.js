@@ -477,9 +477,10 @@
     return pts;
   }
   function fitRobots() {
-    const pts = robotPoints();
-    if (!pts.length) return;
-    map.fitBounds(L.latLngBounds(pts).pad(0.5), { maxZoom: 4, animate: false });
+    const pts = robotPoints(), robots = pts.length;
+    if (robots && st.field) for (const poly of st.field.field || []) pts.push(...ring(poly.exterior));
+    if (!robots) return;
+    map.fitBounds(L.latLngBounds(pts).pad(pts.length > robots ? 0.08 : 0.5), { maxZoom: 4, animate: false });
     st.viewSet = true;
   }
 
@@ -523,7 +524,7 @@
     for (const R of st.robots.values()) {
       if (fleet && !R.body.options.interactive) {   // Leaflet reads it when the layer is added
         R.body.options.interactive = true;
-        if (map.hasLayer(R.body)) { R.body.remove(); R.body.addTo(map); }
+        if (map.hasLayer(R.body)) { R.body.remove(); R.body.addTo(map); R.dot.bringToFront(); }
       }
       if (R.label.getElement()) R.label.getElement().style.color = R.colour;
       R.body.setStyle({ weight: fleet && isSel(R) ? 3.5 : 1.5 });
