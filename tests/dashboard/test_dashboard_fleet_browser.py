@@ -14,6 +14,7 @@ import asyncio
 import contextlib
 import json
 import math
+import signal
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -76,7 +77,7 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
                     viewport={"width": 1400, "height": 860},
                 )
                 try:
-                    await scenario(ctx, url, ports)
+                    await scenario(ctx, url, ports, robots)
                 finally:
                     page = ctx.pages[0] if ctx.pages else None
                     if page is not None:
@@ -89,7 +90,7 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
             for proc in robots.values():
                 await stop(proc)
 
-    async def scenario(ctx: Any, url: str, ports: dict[str, int]) -> None:
+    async def scenario(ctx: Any, url: str, ports: dict[str, int], procs: dict[str, Any]) -> None:
         page = ctx.pages[0] if ctx.pages else await ctx.new_page()
         errors: list[str] = []
         foreign: list[str] = []
@@ -203,6 +204,23 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
         finally:
             for o in obs.values():
                 await o.close()
+
+        # c goes away: its row and the banner say so; the selected robot's page stays live.
+        await page.click("#robot-rows tr[data-robot='a']")
+        procs["c"].send_signal(signal.SIGKILL)
+        await procs["c"].wait()
+        await page.locator("#robot-rows tr[data-robot='c'] td.bad", has_text="lost").wait_for(
+            timeout=5000
+        )
+        banner = await page.inner_text("#banner")
+        assert f"Link to the robot c lost (127.0.0.1:{ports['c']})" in banner
+        assert "robot a" not in banner and "robot b" not in banner
+        assert await page.evaluate("document.body.dataset.link") == "connected"
+        links = await page.eval_on_selector_all(
+            "#robot-rows tr", "rows => rows.map(r => r.children[3].textContent)"
+        )
+        assert links[:2] == ["connected", "connected"]
+        assert links[2] in ("lost", "connecting")  # c's link retries with backoff
         assert foreign == [], f"the page reached outside: {foreign}"
         assert errors == [], f"page errors: {errors}"
 
