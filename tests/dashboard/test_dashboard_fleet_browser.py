@@ -171,6 +171,14 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
             assert all(fill == fills[n] for n, fill in cover)
             await page.evaluate("document.querySelector('aside').scrollTop = 0")
             await page.screenshot(path=str(artifacts / "dashboard-fleet-driving.png"))
+            # The list updates its rows in place (a row replaced under the mouse loses clicks).
+            await page.evaluate("window.rowB = document.querySelector('tr[data-robot=\"b\"]')")
+            cells = "document.querySelector('tr[data-robot=\"b\"]').children[6].textContent"
+            area = await page.evaluate(cells)
+            await page.wait_for_function(f"{cells} !== {json.dumps(area)}", timeout=5000)
+            assert await page.evaluate(
+                "document.querySelector('tr[data-robot=\"b\"]') === window.rowB"
+            )
             ctl = await page.eval_on_selector_all(
                 "#robot-rows tr", "rows => rows.map(r => r.children[4].textContent)"
             )

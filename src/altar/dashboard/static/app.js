@@ -494,33 +494,40 @@
     $("abort").textContent = fleet ? "ABORT ALL" : "ABORT";
     $("abort").title = fleet ? "Stop every robot now (Abort to each; mode becomes manual). Key: Esc"
       : "Stop the vehicle now (mode becomes manual). Key: Esc";
+    // Rows are updated in place: rebuilt at 10 Hz they would swallow a click (mouse down on one
+    // row, up on its replacement).
     const body = $("robot-rows");
-    body.innerHTML = "";
+    const seen = new Set();
     for (const row of st.rows) {
-      const tr = document.createElement("tr");
-      tr.dataset.robot = row.robot_id;
+      seen.add(row.robot_id);
+      let tr = [...body.children].find((r) => r.dataset.robot === row.robot_id);
+      if (!tr) {
+        tr = document.createElement("tr");
+        tr.dataset.robot = row.robot_id;
+        for (let i = 0; i < 7; i++) tr.appendChild(document.createElement("td"));
+        const sw = document.createElement("span");
+        sw.className = "swatch";
+        tr.children[0].append(sw, document.createElement("span"));
+        tr.addEventListener("click", () => select(row.robot_id));
+        body.appendChild(tr);
+      }
       tr.className = `${row.robot_id === st.sel ? "selected" : ""} link-row-${row.link}`;
       tr.title = `${row.address}${row.last_error ? ` — last error: ${row.last_error}` : ""}` +
         `${row.link_reason ? ` — ${row.link_reason}` : ""}`;
-      const cells = [row.robot_id, row.mode ?? "–", row.state, row.link,
-        row.holds_control === null ? "–" : row.holds_control ? "here" : "other",
-        row.errors ? `${row.errors}` : "0", row.covered_m2 === null ? "–" : row.covered_m2.toFixed(0)];
-      cells.forEach((text, i) => {
-        const td = document.createElement("td");
-        if (i === 0) {
-          const sw = document.createElement("span");
-          sw.className = "swatch"; sw.style.background = row.colour;
-          td.appendChild(sw);
-        }
-        td.appendChild(document.createTextNode(text));
-        if (i === 3) td.className = row.link === "connected" ? "good" : "bad";
-        if (i === 5 && row.errors) td.className = "bad";
-        if (i === 2 && row.state === "SAFETY STOP") td.className = "bad";
-        tr.appendChild(td);
-      });
-      tr.addEventListener("click", () => select(row.robot_id));
-      body.appendChild(tr);
+      const [name, mode, state, link, ctl, errs, cover] = tr.children;
+      name.firstChild.style.background = row.colour;
+      name.lastChild.textContent = row.robot_id;
+      mode.textContent = row.mode ?? "–";
+      state.textContent = row.state;
+      state.className = row.state === "SAFETY STOP" ? "bad" : "";
+      link.textContent = row.link;
+      link.className = row.link === "connected" ? "good" : "bad";
+      ctl.textContent = row.holds_control === null ? "–" : row.holds_control ? "here" : "other";
+      errs.textContent = `${row.errors}`;
+      errs.className = row.errors ? "bad" : "";
+      cover.textContent = row.covered_m2 === null ? "–" : row.covered_m2.toFixed(0);
     }
+    for (const tr of [...body.children]) if (!seen.has(tr.dataset.robot)) tr.remove();
     for (const R of st.robots.values()) {
       if (fleet && !R.body.options.interactive) {   // Leaflet reads it when the layer is added
         R.body.options.interactive = true;
