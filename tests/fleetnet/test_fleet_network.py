@@ -190,7 +190,7 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
             assert m is not None, rest
             assert int(m.group(2)) == 0
             assert float(m.group(1)) >= 2.5
-            _assert_covered_in_truth(tmp_path / "truth")
+            _assert_covered_in_truth(tmp_path / "truth", report)
         finally:
             for p in reversed(procs):
                 await _stop(p)
@@ -200,27 +200,31 @@ def test_three_runtimes_over_mutual_tls_finish_a_field_under_altar_fleet_run(
     asyncio.run(run())
 
 
-def _assert_covered_in_truth(logs: Path) -> None:
-    """The field swept by the implement along the robots' true paths (the world's logs; every
-    sample counted as working, so transits too: the area the team went over)."""
+def _assert_covered_in_truth(logs: Path, report: dict[str, object]) -> None:
+    """The field's coverage from the robots' true paths (the world's logs), accounted as
+    `altar fleet sim` does: a sample works while its segment, over the route the robot was sent
+    (`altar fleet run --json`), is a row or a headland pass."""
     from altar.field.coverage import Run, team_coverage
-    from altar.field.plan import PlanRequest, plan_field
+    from altar.field.plan import WORKING_KINDS, PlanRequest, plan_field
     from altar.fieldwork.files import load_local_field
+    from altar.sim.metrics import score
     from altar.sim.trajectory import Trajectory
     from altar.vehicle.params import ROBUROC4
 
     local = load_local_field(FIELD)  # the scenario's frame: the field's first vertex
     plan = plan_field(local.polygon, PlanRequest(width_m=6.0, angle_deg=90.0), ROBUROC4)
+    sent = {p["name"]: p for p in report["per_robot"]}  # type: ignore[attr-defined]
     runs = []
     for name in NAMES:
         tr = Trajectory.read_csv(logs / f"{name}.csv")
-        driven = sum(
-            ((tr.x[i + 1] - tr.x[i]) ** 2 + (tr.y[i + 1] - tr.y[i]) ** 2) ** 0.5
-            for i in range(len(tr) - 1)
-        )
-        assert driven > 50.0, (name, driven)
-        runs.append(Run(tr.t, tr.x, tr.y, tr.heading, [True] * len(tr), tr.v))
+        pts = [local.frame.to_local(lat, lon) for lat, lon in sent[name]["route"]]
+        kinds = sent[name]["kinds"]
+        seg = score(tr, pts, 10_000.0).segment
+        working = [k < len(kinds) and kinds[k] in WORKING_KINDS for k in seg]
+        assert sum(working) > 100, name  # 10 s of work at least
+        runs.append(Run(tr.t, tr.x, tr.y, tr.heading, working, tr.v, pts))
     cov = team_coverage(plan, runs, ROBUROC4)
+    # 98.68 % in `altar fleet sim` on this field: the plan's own ceiling at 6 m.
     assert cov.figures["coverage_ratio"] >= 0.97, cov.figures
     assert cov.figures["outside_m2"] <= 0.5, cov.figures
 

@@ -284,6 +284,9 @@ def run_figures(m: Any, f: Any) -> dict[str, Any]:
                 "finished": r.finished,
                 "down": r.down,
                 "waypoints": r.waypoints_sent,
+                # What it was sent: lat/lon, and each segment's kind (field accounting).
+                "route": [list(m.frame.to_latlon(x, y)) for x, y in r.sent],
+                "kinds": list(r.sent_kinds),
             }
             for r in m.robots()
         ],

@@ -114,6 +114,10 @@ class RobotReport:
     waypoints_sent: int
     #: The plan's row ids behind `rows`.
     row_ids: frozenset[int] = frozenset()
+    #: The route it was sent (local metres, the plan's frame) and each segment's kind (row,
+    #: headland, turn, transit: what the field accounting calls working).
+    sent: tuple[XY, ...] = ()
+    sent_kinds: tuple[str, ...] = ()
 
 
 @dataclass(slots=True)
@@ -364,8 +368,12 @@ class FleetMcc:
             link = self._links[name]
             ids: frozenset[int] = frozenset()
             driven, done = 0.0, False
+            sent: tuple[XY, ...] = ()
+            kinds: tuple[str, ...] = ()
             if sup is not None:
                 r = sup.robots[name]
+                sent = tuple(r.path.points[: r.sent])
+                kinds = tuple(r.path.kinds[: max(r.sent - 1, 0)])
                 cum = r.path.cum
                 ids = frozenset(
                     t.id
@@ -373,7 +381,11 @@ class FleetMcc:
                     if t.kind == ROW_TASK and cum[min(i1, len(cum) - 1)] <= r.s + 0.5
                 )
                 driven, done = r.s, r.done
-            out.append(RobotReport(name, len(ids), driven, done, link.down, link.waypoints, ids))
+            out.append(
+                RobotReport(
+                    name, len(ids), driven, done, link.down, link.waypoints, ids, sent, kinds
+                )
+            )
         return out
 
     @property
