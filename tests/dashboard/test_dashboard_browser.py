@@ -38,6 +38,20 @@ BROWSER_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
+async def launch(pw: Any, tmp: Path, chromium: Path, height: int = 860, **kw: Any) -> Any:
+    """Headless Chromium with its own profile under tmp, 1400 px wide."""
+    return await pw.chromium.launch_persistent_context(
+        str(tmp / "profile"),
+        executable_path=str(chromium),
+        headless=True,
+        args=BROWSER_ARGS,
+        viewport={"width": 1400, "height": height},
+        **kw,
+    )
+
+
 ROBOTS = {
     "serve-fake": (["serve-fake"], r"listening on (\S+):(\d+)"),
     "robot": (["robot", "--calibrated"], r"MCC port open on (\S+):(\d+)"),
@@ -124,13 +138,7 @@ def test_mission_control_in_the_browser(robot_kind: str, chromium: Path, artifac
             )
             url = line
             async with async_playwright() as pw:
-                ctx = await pw.chromium.launch_persistent_context(
-                    str(tmp / "profile"),
-                    executable_path=str(chromium),
-                    headless=True,
-                    args=BROWSER_ARGS,
-                    viewport={"width": 1400, "height": 860},
-                )
+                ctx = await launch(pw, tmp, chromium)
                 try:
                     await scenario(ctx, url, robot, host, port, tmp)
                 finally:
@@ -293,13 +301,7 @@ def test_calibration_run_from_the_page(chromium: Path, artifacts: Path) -> None:
                 tmp / "dashboard.log",
             )
             async with async_playwright() as pw:
-                ctx = await pw.chromium.launch_persistent_context(
-                    str(tmp / "profile"),
-                    executable_path=str(chromium),
-                    headless=True,
-                    args=BROWSER_ARGS,
-                    viewport={"width": 1400, "height": 860},
-                )
+                ctx = await launch(pw, tmp, chromium)
                 try:
                     page = ctx.pages[0] if ctx.pages else await ctx.new_page()
                     await page.goto(url)

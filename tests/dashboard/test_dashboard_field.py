@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_dashboard_browser import BROWSER_ARGS, start, stop, until
+from test_dashboard_browser import launch, start, stop, until
 
 from altar.client import MccClient
 from altar.geo import LocalFrame
@@ -76,14 +76,7 @@ def test_field_work_in_the_browser(chromium: Path, artifacts: Path) -> None:
                 tmp / "dashboard.log",
             )
             async with async_playwright() as pw:
-                ctx = await pw.chromium.launch_persistent_context(
-                    str(tmp / "profile"),
-                    executable_path=str(chromium),
-                    headless=True,
-                    args=BROWSER_ARGS,
-                    viewport={"width": 1400, "height": 900},
-                    accept_downloads=True,
-                )
+                ctx = await launch(pw, tmp, chromium, 900, accept_downloads=True)
                 try:
                     c = await MccClient.connect(host, int(port))
                     try:

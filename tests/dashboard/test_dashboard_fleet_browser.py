@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from test_dashboard_browser import BROWSER_ARGS, Observer, _done, _is, start, stop, until
+from test_dashboard_browser import Observer, _done, _is, launch, start, stop, until
 
 from altar.geo import LocalFrame
 from altar.protocol import Mode
@@ -69,13 +69,7 @@ def test_fleet_view_in_the_browser(chromium: Path, artifacts: Path) -> None:
                 tmp / "dashboard.log",
             )
             async with async_playwright() as pw:
-                ctx = await pw.chromium.launch_persistent_context(
-                    str(tmp / "profile"),
-                    executable_path=str(chromium),
-                    headless=True,
-                    args=BROWSER_ARGS,
-                    viewport={"width": 1400, "height": 860},
-                )
+                ctx = await launch(pw, tmp, chromium)
                 try:
                     await scenario(ctx, url, ports, robots)
                 finally:
