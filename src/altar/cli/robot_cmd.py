@@ -116,10 +116,11 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--max-xte-abort",
         type=non_negative_float,
-        default=1.0,
+        default=None,
         metavar="M",
         help="stop in auto when the cross-track error exceeds M metres after acquisition "
-        "(default 1.0; 0 turns the check off)",
+        "(default 1.0; 0 turns the check off; with --config robot.toml's [controller] "
+        "max_xte_abort_m says it)",
     )
     p.add_argument(
         "--link-timeout",
@@ -441,6 +442,14 @@ def run(args: argparse.Namespace) -> int:
     if args.config:
         from altar.runtime.hardware import run_hardware
 
+        if args.max_xte_abort is not None:
+            print(
+                "altar robot: --max-xte-abort is for --scenario runs; with --config set "
+                "[controller] max_xte_abort_m in robot.toml",
+                file=sys.stderr,
+            )
+            return 2
+
         return run_hardware(args, record)
     if args.allow_client and not args.tls:
         print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
@@ -492,7 +501,7 @@ def run(args: argparse.Namespace) -> int:
         controller=args.controller,
         require_rtk_fixed=not args.no_require_rtk,
         rtk_loss=args.rtk_loss,
-        max_xte_abort_m=args.max_xte_abort if args.max_xte_abort > 0 else None,
+        max_xte_abort_m=1.0 if args.max_xte_abort is None else (args.max_xte_abort or None),
         tls_dir=Path(args.tls) if args.tls else None,
         allowed_clients=frozenset(args.allow_client) if args.allow_client else None,
         insecure=args.insecure,
