@@ -279,3 +279,23 @@ def test_a_leg_turned_onto_already_within_its_change_distance_is_skipped():
     segs = m["segments"]
     assert segs[1].get("skipped") is True and segs[1]["acquired"] is None
     assert segs[0]["acquired"] and segs[2]["acquired"] and m["reached"]
+
+
+def test_a_spike_back_in_the_route_driven_past_does_not_hold_the_vehicle():
+    # A 0.2 m leg back at x = 30 and on: a vehicle driving straight through is handed on past
+    # the spike (it never turns onto it), not held in it for the rest of the run.
+    wps = [(0.0, 0.0), (30.0, 0.0), (29.8, 0.05), (60.0, 0.05)]
+    pts = [(0.25 * k, 0.0 + 0.05 * (k >= 120), 0.0) for k in range(241)]
+    m = score(_stand(_rows(pts)), wps, 300).metrics
+    assert m["reached"]
+    assert [s["acquired"] for s in m["segments"]] == [True, None, True]
+
+
+def test_the_row_before_a_hairpin_is_held_in_the_short_leg_heading_against_it():
+    # Driving east on the row within its change distance: in the short leg (segment 1), not
+    # scored there until the vehicle has turned onto it.
+    wps = [(0.0, 0.0), (20.0, 0.0), (14.65, 2.72), (34.65, 2.72)]
+    tr = _polyline(wps)
+    sc = score(tr, wps, 300)
+    east = [k for k in range(len(tr)) if 16.0 < tr.x[k] < 20.0 and tr.y[k] == 0.0]
+    assert east and all(sc.segment[k] == 1 and not sc.scored[k] for k in east)

@@ -87,14 +87,31 @@ def _lines(wps: list[Point]) -> list[_Line]:
     return lines
 
 
-def _heading_against(ln: _Line, tr: Trajectory, i: int) -> bool:
-    """The vehicle heads more than 90° away from the segment: it has not turned onto it yet."""
-    return math.cos(tr.heading[i] - ln.direction) < 0.0
+def _heading_along(ln: _Line, heading_rad: float) -> bool:
+    """Heading within 90° of the segment's direction (the contract's acquisition test)."""
+    return math.cos(heading_rad - ln.direction) > 0.0
+
+
+def _turns_onto(ln: _Line, tr: Trajectory, i: int) -> bool:
+    """Whether the vehicle, heading against ln at sample i, turns onto it (heads along it)
+    before it has travelled the leg, its change distance and 5 m more: a leg after a hairpin
+    is driven after the row before it; a short spike back in a route that the vehicle drives
+    past is not, and must not hold it."""
+    reach = ln.length + max(ln.change_m, 0.0) + 5.0
+    travelled = 0.0
+    for j in range(i + 1, len(tr)):
+        travelled += math.hypot(tr.x[j] - tr.x[j - 1], tr.y[j] - tr.y[j - 1])
+        if travelled > reach:
+            return False
+        if _heading_along(ln, tr.heading[j]):
+            return True
+    return False
 
 
 @dataclass(slots=True)
 class _SegmentScore:
     entered: bool = False
+    started: bool = False
     first_s: float = 0.0
     acquired_at: int | None = None
     acquired_s: float = 0.0
@@ -148,6 +165,7 @@ def score(
     seg = first
     last = len(lines) - 1
     prev_x, prev_y = tr.x[0], tr.y[0]
+    decided: dict[int, bool] = {}  # segment -> held until the vehicle turns onto it
     for i in range(len(tr)):
         px, py = tr.x[i], tr.y[i]
         while seg < last:
@@ -155,17 +173,27 @@ def score(
             # A segment the vehicle heads against is not handed over: a short leg after a
             # hairpin is within its change distance already from the long row before the
             # hairpin, and the leg after it would be scored from there (docs/simulation.md).
-            if ln.length - ln.along(px, py) > ln.change_m or _heading_against(ln, tr, i):
+            if ln.length - ln.along(px, py) > ln.change_m:
+                break
+            against = not _heading_along(ln, tr.heading[i])
+            if against and seg not in decided:
+                # Decided once per segment, the first time it would hand over heading against.
+                decided[seg] = _turns_onto(ln, tr, i)
+            if against and decided.get(seg, False):
                 break
             seg += 1
         ln = lines[seg]
         e = ln.cross(px, py)
         along = ln.along(px, py)
         s = stats[seg]
-        if not s.entered and not _heading_against(ln, tr, i):
-            # Entered once the vehicle heads along it; one left in that same sample is skipped.
-            s.entered = True
+        along_it = _heading_along(ln, tr.heading[i])
+        if not s.started and (along_it or seg == first):
+            # The join is measured from where the vehicle turned onto a segment handed over
+            # to, and on the run's first segment from where it starts (as the contract does).
+            s.started = True
             s.first_s = along
+        # Entered once the vehicle heads along it: one left in that same sample is skipped.
+        s.entered = s.entered or along_it
         ae = abs(e)
         if ae > s.max_all:
             s.max_all = ae
@@ -173,7 +201,7 @@ def score(
         if s.acquired_at is None:
             if (
                 ae <= ACQUIRE_XTE_M
-                and math.cos(tr.heading[i] - ln.direction) > 0.0
+                and _heading_along(ln, tr.heading[i])
                 and tr.v[i] > ACQUIRE_SPEED_MPS
             ):
                 s.acquired_at = i
@@ -326,9 +354,9 @@ def _metrics(
     for k, s in stats.items():
         acquired = s.acquired_at is not None
         acquire_m = max(0.0, s.acquired_s - s.first_s) if acquired else None
-        # Passed over by the membership rule (a short leg between two sharp turns: on entry
-        # it is already within its own change distance), so no sample is in it whatever the
-        # vehicle did. Not scorable, so not a failure either (docs/simulation.md).
+        # Passed over by the membership rule (a short leg between two sharp turns, turned
+        # onto already within its own change distance): no sample heading along it is in it.
+        # Not scorable, so not a failure either (docs/simulation.md).
         skipped = not s.entered and k < final_seg
         if skipped:
             segments.append(
