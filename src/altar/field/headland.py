@@ -35,8 +35,11 @@ MITRE_SLACK_M = 0.1
 #: this many `min_leg`s before and after it (room for a few drivable corners), every
 #: TIP_CUT_STEP_M (m) and at each vertex; the nearest reach that has a cut wins (the search
 #: grows with the cube of the points).
-TIP_CUT_REACH_LEGS = (2.0, 3.0)
+TIP_CUT_REACH_LEGS = (2.0, 3.0, 4.0)
 TIP_CUT_STEP_M = 0.25
+#: The corners a cut makes need this much more room than the corner table's least: a corner at
+#: the table's edge is driven only just (the law may settle a metre off the leg after it).
+TIP_CUT_ROOM_MARGIN = 1.2
 
 
 def mitre_short_legs(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
@@ -80,10 +83,10 @@ def cut_tips(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineString:
     inside `keep`, MITRE_SLACK_M beyond the pass, where it turns away). Of the
     polylines through ring points (every TIP_CUT_STEP_M and each vertex, within a reach of
     TIP_CUT_REACH_LEGS · min_leg of the corner, the nearest reach first) whose chords stay inside
-    `keep` and whose corners, and the ring corners next to them, are all drivable, the one
-    cutting off the least area wins: that area is left to the implement's reach and the passes
-    inside, so the cut follows the tip as closely as the vehicle can. A corner no such polyline
-    fixes is left as it is.
+    `keep` and whose corners, and the ring corners next to them, are all drivable with
+    TIP_CUT_ROOM_MARGIN to spare, the one cutting off the least area wins: that area is left to
+    the implement's reach and the passes inside, so the cut follows the tip as closely as the
+    vehicle can. A corner no such polyline fixes is left as it is.
     """
     key = (ring.wkb, keep.wkb, needs)
     got = _CUTS.get(key)
@@ -118,6 +121,15 @@ _CUTS: dict[tuple[bytes, bytes, TurnNeeds], LineString] = {}
 
 def _drivable(needs: TurnNeeds, a: XY, b: XY, c: XY) -> bool:
     return misfits(needs, [a, b, c]) == 0
+
+
+def _roomy(needs: TurnNeeds, a: XY, b: XY, c: XY) -> bool:
+    """A corner a cut makes: drivable with TIP_CUT_ROOM_MARGIN to spare."""
+    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+    turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+    room = 0.5 * min(math.dist(a, b), math.dist(b, c))
+    return room >= TIP_CUT_ROOM_MARGIN * corner_room_m(needs, turn) - 1e-9
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,7 +225,7 @@ def _least_cut_within(
         nd = nodes[y]
         if nd.vertex is None:
             u = nd.before
-            if math.dist(at(u), nd.xy) < gap or not _drivable(needs, at(u - 1), at(u), nd.xy):
+            if math.dist(at(u), nd.xy) < gap or not _roomy(needs, at(u - 1), at(u), nd.xy):
                 continue
         cost[(-1, y)] = 0.0
         back[(-1, y)] = None
@@ -225,9 +237,9 @@ def _least_cut_within(
             px = at(nodes[y].before) if x < 0 else nodes[x].xy
             if y >= mid and (x >= 0 or y > mid or nodes[y].vertex is None):
                 v = nodes[y].after
-                end_ok = _drivable(needs, px, py, at(v)) and (
+                end_ok = _roomy(needs, px, py, at(v)) and (
                     nodes[y].vertex is not None
-                    or (math.dist(py, at(v)) >= gap and _drivable(needs, py, at(v), at(v + 1)))
+                    or (math.dist(py, at(v)) >= gap and _roomy(needs, py, at(v), at(v + 1)))
                 )
                 if end_ok and (best is None or c < best[0]):
                     best = (c, (x, y))
@@ -235,7 +247,7 @@ def _least_cut_within(
                 nc = c + area(y, z)
                 if (best is not None and nc >= best[0]) or nc >= cost.get((y, z), math.inf):
                     continue
-                if chord(y, z) and _drivable(needs, px, py, nodes[z].xy):
+                if chord(y, z) and _roomy(needs, px, py, nodes[z].xy):
                     cost[(y, z)] = nc
                     back[(y, z)] = (x, y)
     if best is None:
