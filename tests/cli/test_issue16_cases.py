@@ -173,3 +173,13 @@ def test_a_binary_file_as_trajectory_log_is_named(
     binary.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)))
     err = _fails(["sim", "--score-log", str(binary)], capsys)
     assert f"{binary}: not a trajectory CSV (not ASCII text)" in err
+
+
+def test_robot_config_refuses_max_xte_abort_and_names_the_toml_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # With --config the abort distance is robot.toml's; the flag is refused, not ignored.
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text("")
+    err = _fails(["robot", "--config", str(cfg), "--max-xte-abort", "2"], capsys)
+    assert "--max-xte-abort" in err and "[controller] max_xte_abort_m" in err

@@ -162,6 +162,7 @@ def test_off_the_path_the_speed_rises_gently(
     """Settled, the speed target is untouched; off the path it rises at most at the unsettled
     acceleration, and then one control period of the command still moves the yaw rate — at the
     base's full acceleration both wheel pairs speed up alike and the yaw rate cannot change."""
+    from altar.control.limits import LimiterParams, limit_command
     from altar.guidance.default import PrecisionParams, _unsettled_speed
     from altar.vehicle.dynamics import VehicleState
     from altar.vehicle.dynamics import step as vehicle_step
@@ -174,16 +175,19 @@ def test_off_the_path_the_speed_rises_gently(
     if settled:
         assert v == v_target
         return
-    period = 0.05
+    period = p.min_step_s
     assert v <= v_now + p.unsettled_accel_mps2 * max(dt, period) + 1e-12
     if v_target < v_now + 0.2:
         return
-    # Speeding up with a yaw rate asked for: the differential still opens within a period.
+    # Speeding up with a yaw rate asked for: through the limiters, one control period of the
+    # law's own command still opens the wheel pairs' difference (v_now ≥ 0.3 m/s: below the
+    # limiter's 0.2 m/s no yaw rate is allowed at all, r.3).
     omega = 1.0
+    limiter = LimiterParams.for_vehicle(ROBUROC4)
     before = VehicleState(v_left_mps=v_now, v_right_mps=v_now)
-    v_gentle = v_now + p.unsettled_accel_mps2 * period
-    gentle = vehicle_step(before, (v_gentle, omega), period, ROBUROC4)
-    full = vehicle_step(before, (v_target, omega), period, ROBUROC4)
+    v_period = _unsettled_speed(v_target, v_now, period, xte, heading_error, p)
+    gentle = vehicle_step(before, limit_command(v_period, omega, limiter), period, ROBUROC4)
+    full = vehicle_step(before, limit_command(v_target, omega, limiter), period, ROBUROC4)
     if v_target - omega * ROBUROC4.half_track_m >= v_now + ROBUROC4.wheel_accel_mps2 * period:
         assert full.v_right_mps - full.v_left_mps < 1e-9  # both pairs at full acceleration
     assert gentle.v_right_mps - gentle.v_left_mps >= 0.9 * p.unsettled_accel_mps2 * period

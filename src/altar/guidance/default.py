@@ -50,7 +50,11 @@ class PrecisionParams:
     #: changed under it, in study draws). Half leaves the other half to the yaw rate.
     settle_xte_m: float = 0.03
     settle_heading_rad: float = 0.1
-    unsettled_accel_mps2: float = 0.5 * ROBUROC4.wheel_accel_mps2
+    unsettled_accel_fraction: float = 0.5
+    unsettled_accel_mps2: float = unsettled_accel_fraction * ROBUROC4.wheel_accel_mps2
+    #: The least time a speed-up is granted for (the chain's control period) (s): a first
+    #: step (dt = 0) or a short one must still let the speed rise.
+    min_step_s: float = 0.05
     #: A join should end this far before the segment hands over (m).
     join_margin_m: float = 0.5
     #: Line-of-sight distance: max(min, speed × time) (m, s).
@@ -94,7 +98,7 @@ class PrecisionParams:
             limits=CornerLimits.for_vehicle(vehicle),
             join=replace(d.join, decel_mps2=d.join.decel_mps2 * brake),
             decel_mps2=d.decel_mps2 * brake,
-            unsettled_accel_mps2=0.5 * vehicle.wheel_accel_mps2,
+            unsettled_accel_mps2=d.unsettled_accel_fraction * vehicle.wheel_accel_mps2,
             max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
         )
 
@@ -129,7 +133,7 @@ def _unsettled_speed(
     """Off the path, speed up gently, so the wheels keep acceleration for the yaw rate."""
     if abs(xte_m) <= p.settle_xte_m and abs(heading_error_rad) <= p.settle_heading_rad:
         return v_mps
-    return min(v_mps, v_now_mps + p.unsettled_accel_mps2 * max(dt_s, 0.05))
+    return min(v_mps, v_now_mps + p.unsettled_accel_mps2 * max(dt_s, p.min_step_s))
 
 
 def stop_speed(distance_m: float, p: PrecisionParams) -> float:
