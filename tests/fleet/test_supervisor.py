@@ -7,12 +7,13 @@ import itertools
 import math
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from kinematic import run_team
-from shapely.geometry import box
+from shapely.geometry import LineString, Point, box
 
-from altar.field.plan import PlanRequest, plan_field
+from altar.field.plan import HEADLAND, TRANSIT, TURN, PlanRequest, plan_field
+from altar.field.space import TransitSpace
 from altar.fleet.supervisor import FleetParams, RobotState, Supervisor
 from altar.fleet.work import split_work
 from altar.vehicle.params import ROBUROC4
@@ -84,6 +85,57 @@ def test_a_robot_down_for_good_has_its_rows_reassigned() -> None:
     assert res["min_sep"] >= 2.5
 
 
+def _unfit_plan_corners(sup: Supervisor) -> list[tuple[str, int]]:
+    """Corners of the granted routes, between rows and the plan's turns, that the corner planner
+    cannot drive. The plan's own corners all fit; only transits and headland arcs (the fleet's
+    own geometry, held in the claims with a disc round such corners) may have others."""
+    bad = []
+    for name, r in sup.robots.items():
+        p = r.path
+        for j in range(1, r.sent - 1):
+            if {p.kinds[j - 1], p.kinds[j]} & {TRANSIT, HEADLAND}:
+                continue
+            if not sup._drivable(p.points, j):
+                bad.append((name, j))
+    return bad
+
+
+def test_a_row_worked_towards_a_stopped_robot_is_left_by_a_transit() -> None:
+    # r1 stops mid-row; the rest of its row is worked towards it by r0, ending at the cut round
+    # it. The next row's turn in the plan starts from that row's far end: taken from the cut,
+    # it reversed on the spot, next to the stopped robot, and ran back along the whole row (a
+    # real robot drove the reversal as a loop 1.8 m off its path: 2.18 m from the stopped one).
+    plan = _plan(60.0, 36.0, 4.0)
+    sup, names, starts = _team(plan, 2)
+    res = run_team(sup, names, starts, fail={"r1": 90.0}, limit_s=3000.0)
+    assert res["finished"] and sup.reassigned_rows > 0
+    assert _unfit_plan_corners(sup) == []
+    assert res["min_sep"] >= 2.5
+    # No turn runs back along a row: each is as long as the plan's own turns at most.
+    longest = max(
+        math.dist(plan.waypoints[i], plan.waypoints[i + 1])
+        for i, k in enumerate(plan.kinds)
+        if k == TURN
+    )
+    r0 = sup.robots["r0"].path
+    assert all(
+        math.dist(r0.points[j], r0.points[j + 1]) <= longest + 1e-6
+        for j, k in enumerate(r0.kinds)
+        if k == TURN
+    )
+
+
+def test_a_transit_goes_round_a_keep_out_not_round_the_field() -> None:
+    # A stopped robot's keep-out is a round hole in the transit space: the path finder's nodes
+    # on its outline must see each other, or no path goes round it.
+    field = box(0.0, 0.0, 100.0, 40.0).difference(Point(50.0, 20.0).buffer(3.2, quad_segs=8))
+    space = TransitSpace(field, 0.8, 0.406)
+    pts = [(45.0, 20.0), *space.path((45.0, 20.0), (55.0, 20.0))]
+    assert pts[-1] == (55.0, 20.0)
+    assert all(space.clear(a, b) for a, b in itertools.pairwise(pts))
+    assert LineString(pts).length < 14.0  # round the hole (≈ 12.7 m), not via the field's corners
+
+
 def test_params_are_checked() -> None:
     with pytest.raises(ValueError, match="min_separation_m"):
         FleetParams(min_separation_m=0.0)
@@ -100,6 +152,8 @@ def test_params_are_checked() -> None:
     fail_at=st.one_of(st.none(), st.floats(5.0, 200.0)),
     sep=st.sampled_from([2.5, 3.0]),
 )
+@example(w=60.0, h=36.0, width=4.0, n=2, fail_at=90.0, sep=2.5)
+@example(w=90.0, h=24.0, width=1.5, n=3, fail_at=90.0, sep=2.5)
 def test_separation_is_never_violated(
     w: float, h: float, width: float, n: int, fail_at: float | None, sep: float
 ) -> None:
@@ -110,3 +164,6 @@ def test_separation_is_never_violated(
     fail = {names[-1]: fail_at} if fail_at is not None and n > 1 else None
     res = run_team(sup, names, starts, fail=fail, limit_s=1500.0)
     assert res["min_sep"] >= sep
+    # What a real robot drives wide is held in the claims: the plan's rows and turns, as granted,
+    # are all drivable (a reversal at a row's end was not, and was not claimed).
+    assert _unfit_plan_corners(sup) == []

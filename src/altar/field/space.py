@@ -22,6 +22,10 @@ TRANSIT = "transit"
 WORKING_KINDS = frozenset({ROW, HEADLAND})
 #: Waypoints closer than this to the previous one are dropped (the route merges below 0.1 m).
 MIN_WAYPOINT_GAP_M = 0.15
+#: The path finder's nodes lie this far inside the safe area (m), on its outline simplified by
+#: NODE_SIMPLIFY_M (less: so the legs between neighbouring nodes stay inside the safe area).
+NODE_INSET_M = 0.1
+NODE_SIMPLIFY_M = 0.05
 
 
 class RouteBuilder:
@@ -52,10 +56,16 @@ class TransitSpace:
         # Transits run straight between passes: the body's half width is their clearance.
         self.safe = field.buffer(-half_width * 0.999, quad_segs=4)
         self._safe_p = prep(self.safe.buffer(1e-6))
+        # The path finder's nodes: the corners of the safe area, taken NODE_INSET_M inside it
+        # and simplified by less than that, so the leg between two neighbouring nodes stays
+        # inside. (Corners on its very edge, simplified, would have every leg round a rounded
+        # corner cut across it: round a hole, such as the keep-out of a stopped robot, no path
+        # would go, and a transit went round the far end of the field instead.)
+        inner = self.safe.buffer(-NODE_INSET_M, quad_segs=4)
         nodes: list[XY] = []
-        for g in getattr(self.safe, "geoms", [self.safe]):
+        for g in getattr(inner, "geoms", [inner]):
             if isinstance(g, Polygon) and not g.is_empty:
-                simple = g.simplify(0.2)
+                simple = g.simplify(NODE_SIMPLIFY_M)
                 for ring in rings_xy(simple if isinstance(simple, Polygon) else g):
                     nodes += [(float(x), float(y)) for x, y in ring[:-1]]
         self.nodes = nodes

@@ -263,16 +263,13 @@ class Supervisor:
         p = r.path
         prm = self.params
         prev = r.spans[-1][0] if r.spans else None
-        if task.kind == ROW_TASK and not (prev is not None and task.lead_from == prev.id):
+        straight = prev is not None and _follows(prev, task, p.end)
+        if task.kind == ROW_TASK and not straight:
             task = self._oriented(task, p.end)
         lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
         phase = 0 if task.kind == ARC_TASK else 1
         start = task.points[0]
-        if (
-            prev is not None
-            and task.lead_from == prev.id
-            and math.dist(p.end, prev.points[-1]) < 1e-6
-        ):
+        if straight:
             # The plan's turn: its points after the previous row's end, then this row's start.
             if task.lead:
                 for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
@@ -383,12 +380,14 @@ class Supervisor:
             if math.dist(q, uniq[-1]) > 1e-9:
                 uniq.append(q)
         geom: BaseGeometry = LineString(uniq) if len(uniq) >= 2 else Point(uniq[0])
-        # A sharp corner of a transit may be driven wide (the law's join swings out where the
-        # corner has too little room): the claim holds a disc round it.
+        # A corner the corner planner cannot drive may be driven wide (the law's join swings out
+        # where the corner has too little room): the claim holds a disc round it. The plan's own
+        # corners all fit; the fleet's make such corners (transits, a headland arc cut or a lane
+        # change just short of a corner).
         wide = [
             Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
             for j in range(max(r.seg + 1, 1), min(end, len(p.points) - 2) + 1)
-            if TRANSIT in (p.kinds[j - 1], p.kinds[j]) and not self._drivable(p.points, j)
+            if not self._drivable(p.points, j)
         ]
         if wide:
             geom = shapely.union_all([geom, *wide])
@@ -614,6 +613,17 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+def _follows(prev: Task, task: Task, here: XY) -> bool:
+    """The robot, at `here` at the end of `prev`, comes straight from the task before `task` in
+    the plan, at the end the plan's turn into `task` starts from. A previous row worked the other
+    way (towards a robot that will not move) or cut short ends elsewhere: the plan's turn would
+    then begin with a reversal on the spot and run back along the row, so a transit is made."""
+    if task.lead_from != prev.id or math.dist(here, prev.points[-1]) >= 1e-6:
+        return False
+    origin = task.lead[0] if task.lead else task.points[0]
+    return math.dist(here, origin) < 1e-6
 
 
 def _reversed(t: Task) -> Task:

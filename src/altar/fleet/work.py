@@ -46,8 +46,9 @@ class Task:
     #: Row tasks: the row's lane (offset across the rows, m) and along-row extent (m).
     lane_m: float = 0.0
     along_m: tuple[float, float] = (0.0, 0.0)
-    #: The plan's way into this task from the end of `lead_from` (exclusive of both ends), with
-    #: its kinds (len(lead) + 1 segments); used when the robot comes straight from that task.
+    #: The plan's way into this task: its points from the end of `lead_from` (that end first)
+    #: up to this task's start (exclusive), with the kind of each of its len(lead) segments; used
+    #: when the robot comes straight from that task's end.
     lead_from: int | None = None
     lead: tuple[XY, ...] = ()
     lead_kinds: tuple[str, ...] = ()
