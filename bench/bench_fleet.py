@@ -4,8 +4,11 @@
    the supervisor), on the Iowa parcel's first cell with a 12 m implement (a hectare at 0.75 m is
    1.5 robot-hours: wide implements keep the bench to minutes). Ratio = time / the N = 1 run of
    the same command. Targets: ≤ 0.55 for 2, ≤ 0.30 for 4; min separation ≥ 2.5 m, contacts 0.
-2. One of 3 robots stopped for good mid-field (at a third of the 3-robot field time): coverage
-   (target ≥ 99.5 %) and the extra time against the 3-robot run without the failure.
+2. One of 3 robots stopped for good mid-field (at a third of the 3-robot field time), on the
+   Iowa parcel's first cell (the run where the separation once fell to 2.18 m) and its second
+   (whose plan covers 99.98 % at 12 m; the first cell's plan only 98.9 %, slivers at its oblique
+   edges): coverage (target ≥ 99.5 %), separation, and the extra time against the 3-robot run
+   without the failure.
 3. The supervisor alone over an ideal team (kinematic: waypoints followed exactly at 2.5 m/s) on
    every parcel, N = 1, 2, 4, 8: time ratios and whether the field was finished.
 4. Supervisor step time with 20 robots (ideal team, wall time per `Supervisor.step`), against the
@@ -32,6 +35,7 @@ FIELDS = Path(__file__).resolve().parent.parent.parent / "shared" / "fields"
 if not FIELDS.exists():
     FIELDS = Path("/work/shared/fields")
 SIM_FIELD = ("us_iowa_two_cells.geojson", 1, 12.0)
+FAIL_FIELDS = [("us_iowa_two_cells.geojson", 1, 12.0), ("us_iowa_two_cells.geojson", 2, 12.0)]
 IDEAL = [
     ("ee_field_130.wkt", None, 6.0),
     ("us_iowa_two_cells.geojson", 1, 12.0),
@@ -40,10 +44,12 @@ IDEAL = [
 TEAM_SIZES = (1, 2, 4, 8)
 
 
-def _scenario(n: int, fault_at_s: float | None = None) -> Any:
+def _scenario(
+    n: int, fault_at_s: float | None = None, where: tuple[str, int, float] = SIM_FIELD
+) -> Any:
     from altar.fleetwork.scenario import parse_fleet_scenario
 
-    name, part, width = SIM_FIELD
+    name, part, width = where
     data: dict[str, Any] = {
         "name": f"bench-fleet-{n}",
         "duration_limit_s": 20000.0,
@@ -60,12 +66,14 @@ def _scenario(n: int, fault_at_s: float | None = None) -> Any:
     return parse_fleet_scenario(data, "<bench>")
 
 
-def _sim(n: int, fault_at_s: float | None = None) -> dict[str, Any]:
+def _sim(
+    n: int, fault_at_s: float | None = None, where: tuple[str, int, float] = SIM_FIELD
+) -> dict[str, Any]:
     from altar.fleetwork.report import fleet_report
     from altar.fleetwork.run import simulate_fleet
 
     t0 = time.perf_counter()
-    res = simulate_fleet(_scenario(n, fault_at_s))
+    res = simulate_fleet(_scenario(n, fault_at_s, where))
     wall = time.perf_counter() - t0
     rep, _ = fleet_report(res)
     rep["wall_s"] = wall
@@ -118,38 +126,46 @@ def field_time() -> float | None:
 
 
 def failure() -> None:
-    ok = _sim(3)
-    t3 = ok["fleet"]["time_s"]
-    at = (t3 or 3000.0) / 3.0
-    bad = _sim(3, at)
     rows = []
-    for label, rep in (("3 robots", ok), (f"r2 stops at {at:.0f} s", bad)):
-        fl, f = rep["fleet"], rep["field"]
-        t = fl["time_s"]
-        rows.append(
-            (
-                label,
-                math.nan if t is None else t,
-                (t / t3) if t is not None and t3 else math.nan,
-                100.0 * f["coverage_ratio"],
-                f["skipped_m2"],
-                fl["reassigned_rows"],
-                fl["dropped_m"],
-                fl["contacts"],
-                math.nan if fl["min_separation_m"] is None else fl["min_separation_m"],
+    for where in FAIL_FIELDS:
+        name, part, width = where
+        ok = _sim(3, None, where)
+        t3 = ok["fleet"]["time_s"]
+        at = (t3 or 3000.0) / 3.0
+        bad = _sim(3, at, where)
+        for label, rep in (("3 robots", ok), (f"r2 stops at {at:.0f} s", bad)):
+            fl, f = rep["fleet"], rep["field"]
+            t = fl["time_s"]
+            rows.append(
+                (
+                    f"{name} part {part}, {width:g} m",
+                    label,
+                    math.nan if t is None else t,
+                    (t - t3) if t is not None and t3 else math.nan,
+                    (t / t3) if t is not None and t3 else math.nan,
+                    100.0 * f["coverage_ratio"],
+                    f["skipped_m2"],
+                    fl["reassigned_rows"],
+                    fl["dropped_m"],
+                    fl["holds"],
+                    fl["contacts"],
+                    math.nan if fl["min_separation_m"] is None else fl["min_separation_m"],
+                )
             )
-        )
     print_table(
-        "one of 3 robots stopped for good mid-field (target: coverage ≥ 99.5 %); ratio = extra "
-        "time against the run without the failure",
+        "one of 3 robots stopped for good mid-field (targets: coverage ≥ 99.5 %, separation ≥ "
+        "2.5 m, contacts 0); extra time and ratio against the run without the failure",
         (
+            "field",
             "run",
             "field time s",
+            "extra s",
             "ratio to no failure",
             "coverage %",
             "skipped m²",
             "reassigned rows",
             "dropped m",
+            "holds",
             "contacts",
             "min separation m",
         ),
@@ -263,15 +279,20 @@ def step_cost() -> None:
     )
 
 
-def main() -> None:
-    step_cost()
-    print()
-    ideal()
-    print()
-    field_time()
-    print()
-    failure()
+PARTS = {"step": step_cost, "ideal": ideal, "field_time": field_time, "failure": failure}
+
+
+def main(parts: list[str] | None = None) -> None:
+    """Every part, or those named (`python -m bench.bench_fleet failure ideal`)."""
+    names = parts or list(PARTS)
+    for k, name in enumerate(names):
+        if k:
+            print()
+        PARTS[name]()
 
 
 if __name__ == "__main__":
-    main()
+    bad = [a for a in sys.argv[1:] if a not in PARTS]
+    if bad:
+        sys.exit(f"bench_fleet: no part {bad[0]!r} (parts: {', '.join(PARTS)})")
+    main(sys.argv[1:])

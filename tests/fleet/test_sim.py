@@ -9,9 +9,16 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+import shapely
+from shapely.geometry import LineString, Point
 
 from altar.cli import main
+from altar.fleet.supervisor import SHARP_CORNER_REACH_M
+from altar.fleetwork.report import fleet_report, sent_path
+from altar.fleetwork.run import FleetResult, simulate_fleet
+from altar.fleetwork.scenario import load_fleet_scenario
 from altar.sim.trajectory import Trajectory
 
 DATA = Path(__file__).parent / "data"
@@ -76,10 +83,31 @@ def test_one_log_per_robot_with_the_working_column(pair: tuple[dict[str, Any], P
     assert (d / "plots" / "paths.png").stat().st_size > 10_000
 
 
+def _off_path_unclaimed_m(result: FleetResult) -> float:
+    """How far any robot was off the route it was sent by more than margin_m, away from the
+    corners its claims held a disc round (those the corner planner cannot drive, and those it
+    set off from standstill at): the separation's one assumption, under the real dynamics."""
+    sup = result.supervisor
+    worst = 0.0
+    for rr in result.runs:
+        pts, _ = sent_path(result, rr.name)
+        tr = rr.trajectory
+        xs, ys = np.asarray(tr.x), np.asarray(tr.y)
+        held = sup.robots[rr.name].disc_corners
+        discs = shapely.union_all(
+            [Point(pts[j]).buffer(SHARP_CORNER_REACH_M - 0.01) for j in held if j < len(pts)]
+        )
+        samples = shapely.points(xs, ys)
+        off = shapely.distance(LineString(pts), samples)
+        free = (off > sup.params.margin_m) & ~shapely.contains(discs, samples)
+        if free.any():
+            worst = max(worst, float(off[free].max()))
+    return worst
+
+
 def test_a_robot_stopped_mid_field_leaves_its_rows_to_the_others() -> None:
-    rc, out, _ = _run("fleet", "sim", "--scenario", str(DATA / "strip-fleet-fault.toml"), "--json")
-    assert rc == 0
-    m = json.loads(out)
+    res = simulate_fleet(load_fleet_scenario(DATA / "strip-fleet-fault.toml"))
+    m, _ = fleet_report(res)
     fl = m["fleet"]
     r2 = next(p for p in fl["per_robot"] if p["name"] == "r2")
     assert r2["stopped"] == "safety_stop" and not r2["finished"]
@@ -89,6 +117,8 @@ def test_a_robot_stopped_mid_field_leaves_its_rows_to_the_others() -> None:
     # On this small strip what is lost is the stopped robot's spot and a parked one's (work
     # within 3.8 m of a robot that will not move is left: the clearance and 0.3 m).
     assert m["field"]["coverage_ratio"] >= 0.96
+    # Each robot kept within margin_m of its route, but where its claim held more.
+    assert _off_path_unclaimed_m(res) == 0.0
 
 
 @pytest.mark.parametrize(

@@ -43,6 +43,10 @@ XY = tuple[float, float]
 #: vertex (m): the default law's join swings out where a corner has too little room (a 3.7 m
 #: excursion was seen at a 135° transit corner with a 2.2 m leg after it).
 SHARP_CORNER_REACH_M = 4.5
+#: A robot that sets off from standstill at a corner turning more than this (deg) may swing out
+#: (its claim holds a disc round the corner); within STANDING_AT_M of it, it stands there (m).
+STANDSTILL_TURN_DEG = 20.0
+STANDING_AT_M = 0.5
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
 #: where transits may go (they keep 0.1 m beyond the keep-out).
 CUT_EXTRA_M = 0.3
@@ -117,6 +121,8 @@ class _Robot:
     hold_time_s: float = 0.0
     blocked_by: set[str] = field(default_factory=set)
     parked: bool = False
+    #: Path points its held claims have held a disc round (corners it may drive wide).
+    disc_corners: set[int] = field(default_factory=set)
 
     @property
     def grant_end_s(self) -> float:
@@ -352,19 +358,22 @@ class Supervisor:
         for r in self.robots.values():
             if r.done and not r.parked:
                 self._park(r)
-        claims = {n: self._claim(r) for n, r in self.robots.items()}
+        claims = {n: self._claim(r, hold=True) for n, r in self.robots.items()}
         for name, r in self.robots.items():
             if r.down:
                 continue
             cmd = self._grant(t_s, r, claims)
             if cmd is not None:
-                claims[name] = self._claim(r)
+                claims[name] = self._claim(r, hold=True)
                 out.append(cmd)
         return out
 
-    def _claim(self, r: _Robot) -> tuple[BaseGeometry, list[tuple[float, float, float]]]:
+    def _claim(
+        self, r: _Robot, hold: bool = False
+    ) -> tuple[BaseGeometry, list[tuple[float, float, float]]]:
         """The robot's claim: its position and the path from there to its grant end; the lanes
-        of the rows in it."""
+        of the rows in it. `hold`: the claim is held (not a grant being tried): the corners it
+        holds a disc round are recorded in `r.disc_corners`."""
         p = r.path
         coasting = r.down and abs(r.v) >= self.params.standing_mps
         if r.sent == 0 or (r.down and not coasting) or r.done:
@@ -384,13 +393,25 @@ class Supervisor:
         # where the corner has too little room): the claim holds a disc round it. The plan's own
         # corners all fit; the fleet's make such corners (transits, a headland arc cut or a lane
         # change just short of a corner).
-        wide = [
-            Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
-            for j in range(max(r.seg + 1, 1), min(end, len(p.points) - 2) + 1)
-            if not self._drivable(p.points, j)
-        ]
-        if wide:
-            geom = shapely.union_all([geom, *wide])
+        last = len(p.points) - 2
+        corners = {j for j in range(max(r.seg + 1, 1), min(end, last) + 1)}
+        wide = {j for j in corners if not self._drivable(p.points, j)}
+        # A robot that stops at a corner (its grant ends there, or it stands there, held or
+        # done before more work was added) sets off again from standstill: the law's join may
+        # swing out there however much room the corner has (1.3 m was seen at a 90° corner).
+        stops = {end} if 1 <= end <= last else set()
+        if abs(r.v) < self.params.standing_mps:
+            stops |= {
+                j
+                for j in (r.seg, r.seg + 1)
+                if 1 <= j <= last and math.dist(p.points[j], r.pos) < STANDING_AT_M
+            }
+        wide |= {j for j in stops if _turn_deg(p.points, j) > STANDSTILL_TURN_DEG}
+        if hold:
+            r.disc_corners |= wide
+        discs = [Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4) for j in sorted(wide)]
+        if discs:
+            geom = shapely.union_all([geom, *discs])
         return geom, lanes
 
     def _drivable(self, points: Sequence[XY], j: int) -> bool:
