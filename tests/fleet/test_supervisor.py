@@ -13,7 +13,7 @@ from kinematic import run_team
 from shapely.geometry import LineString, Point, box
 
 from altar.field.plan import HEADLAND, TRANSIT, TURN, PlanRequest, plan_field
-from altar.field.space import TransitSpace
+from altar.field.space import TransitSpace, misfits
 from altar.fleet.supervisor import FleetParams, RobotState, Supervisor
 from altar.fleet.work import split_work
 from altar.vehicle.params import ROBUROC4
@@ -134,6 +134,19 @@ def test_a_transit_goes_round_a_keep_out_not_round_the_field() -> None:
     assert pts[-1] == (55.0, 20.0)
     assert all(space.clear(a, b) for a, b in itertools.pairwise(pts))
     assert LineString(pts).length < 14.0  # round the hole (≈ 12.7 m), not via the field's corners
+
+
+def test_a_transit_round_a_stopped_robot_has_only_drivable_corners() -> None:
+    # Each corner the corner planner cannot drive is claimed with a 4.5 m disc; round a robot
+    # 3.6 m away such a disc reaches it, and the robot going round would wait for good.
+    plan = plan_field(box(0.0, 0.0, 100.0, 40.0), PlanRequest(3.0, angle_deg=90.0), ROBUROC4)
+    sup = Supervisor(plan, ["a", "b"], ROBUROC4)
+    sup._obstacles = {"b": (50.0, 20.0)}
+    space = sup._make_space()
+    pts = [(44.0, 20.0), *space.path((44.0, 20.0), (56.0, 20.0))]
+    assert pts[-1] == (56.0, 20.0) and len(pts) > 2
+    assert LineString(pts).distance(Point(50.0, 20.0)) >= sup.params.clearance_m
+    assert misfits(sup.needs, pts) == 0
 
 
 def test_params_are_checked() -> None:

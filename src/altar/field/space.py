@@ -7,6 +7,7 @@ import heapq
 import math
 
 from shapely.geometry import LineString, Polygon
+from shapely.geometry.base import BaseGeometry
 from shapely.prepared import prep
 
 from altar.field.rows import rings_xy
@@ -50,18 +51,28 @@ class RouteBuilder:
 class TransitSpace:
     """Where the body's centre may go, with a path finder for transits."""
 
-    def __init__(self, field: Polygon, reach: float, half_width: float) -> None:
+    def __init__(
+        self,
+        field: Polygon,
+        reach: float,
+        half_width: float,
+        keep_out: BaseGeometry | None = None,
+    ) -> None:
+        """`keep_out`: areas the body's centre must not enter, as given (not widened by the
+        body: a polygon's sharp corners stay sharp, so a path round it has few corners)."""
         self.reach = reach
         self.field = prep(field)
         # Transits run straight between passes: the body's half width is their clearance.
-        self.safe = field.buffer(-half_width * 0.999, quad_segs=4)
+        safe = field.buffer(-half_width * 0.999, quad_segs=4)
+        self.safe = safe.difference(keep_out) if keep_out is not None else safe
         self._safe_p = prep(self.safe.buffer(1e-6))
         # The path finder's nodes: the corners of the safe area, taken NODE_INSET_M inside it
-        # and simplified by less than that, so the leg between two neighbouring nodes stays
-        # inside. (Corners on its very edge, simplified, would have every leg round a rounded
-        # corner cut across it: round a hole, such as the keep-out of a stopped robot, no path
-        # would go, and a transit went round the far end of the field instead.)
-        inner = self.safe.buffer(-NODE_INSET_M, quad_segs=4)
+        # (mitred: a sharp corner stays one node) and simplified by less than that, so the leg
+        # between two neighbouring nodes stays inside. (Corners on its very edge, simplified,
+        # would have every leg round a rounded corner cut across it: round a hole, such as the
+        # keep-out of a stopped robot, no path would go, and a transit went round the far end
+        # of the field instead.)
+        inner = self.safe.buffer(-NODE_INSET_M, join_style="mitre")
         nodes: list[XY] = []
         for g in getattr(inner, "geoms", [inner]):
             if isinstance(g, Polygon) and not g.is_empty:

@@ -47,6 +47,10 @@ SHARP_CORNER_REACH_M = 4.5
 #: (its claim holds a disc round the corner); within STANDING_AT_M of it, it stands there (m).
 STANDSTILL_TURN_DEG = 20.0
 STANDING_AT_M = 0.5
+#: Sides of the polygon a transit keeps out of round a robot that will not move: 22.5° corners
+#: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
+#: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
+KEEP_OUT_SIDES = 16
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
 #: where transits may go (they keep 0.1 m beyond the keep-out).
 CUT_EXTRA_M = 0.3
@@ -199,16 +203,16 @@ class Supervisor:
         return math.atan2(b[1] - a[1], b[0] - a[0])
 
     def _make_space(self) -> TransitSpace:
-        field: BaseGeometry = self.plan.field
-        # Transits keep their centre line keep_out + 0.1 m from a robot that will not move (the
-        # transit space already keeps half the body's width off every edge).
-        r = max(self._keep_out_m + 0.1 - self.needs.body_half_width_m, 0.1)
-        for p in self._obstacles.values():
-            field = field.difference(Point(p).buffer(r, quad_segs=8))
-        if not isinstance(field, Polygon):
-            parts = [g for g in getattr(field, "geoms", []) if isinstance(g, Polygon)]
-            field = max(parts, key=lambda g: g.area) if parts else self.plan.field
-        return TransitSpace(field, self.needs.body_reach_m, self.needs.body_half_width_m)
+        # Transits keep their centre line keep_out + 0.1 m from a robot that will not move: a
+        # polygon round it with that inradius. Its corners stay sharp in the transit space (it is
+        # not widened by the body), so a transit round it has legs long enough for its corners
+        # to be drivable: an undrivable one would be claimed with a 4.5 m disc, which would
+        # reach the robot it goes round, and the robot going round would wait for good.
+        holes = [_ring_polygon(p, self._keep_out_m + 0.1) for p in self._obstacles.values()]
+        keep = shapely.union_all(holes) if holes else None
+        return TransitSpace(
+            self.plan.field, self.needs.body_reach_m, self.needs.body_half_width_m, keep
+        )
 
     def _assign_blocks(self) -> None:
         """Give each robot a row block. When the arcs end on the innermost pass, robots keep
@@ -509,6 +513,14 @@ class Supervisor:
                 continue
             pts = [o.pos, *o.path.points[o.seg + 1 :]]
             ahead.append(LineString(pts) if len(pts) >= 2 else Point(pts[0]))
+            # Its claims will hold a disc round the corners it may drive wide: a spot near one
+            # would block it for good.
+            q = o.path.points
+            ahead += [
+                Point(q[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
+                for j in range(max(o.seg + 1, 1), len(q) - 1)
+                if not self._drivable(q, j)
+            ]
         if not ahead:
             return
         rest = shapely.union_all(ahead)
@@ -645,6 +657,18 @@ def _follows(prev: Task, task: Task, here: XY) -> bool:
         return False
     origin = task.lead[0] if task.lead else task.points[0]
     return math.dist(here, origin) < 1e-6
+
+
+def _ring_polygon(c: XY, inradius: float) -> Polygon:
+    """A regular polygon of KEEP_OUT_SIDES sides round c, its sides `inradius` from it."""
+    half = math.pi / KEEP_OUT_SIDES
+    r = inradius / math.cos(half)
+    return Polygon(
+        [
+            (c[0] + r * math.cos(half + 2.0 * half * k), c[1] + r * math.sin(half + 2.0 * half * k))
+            for k in range(KEEP_OUT_SIDES)
+        ]
+    )
 
 
 def _reversed(t: Task) -> Task:
