@@ -116,10 +116,11 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--max-xte-abort",
         type=non_negative_float,
-        default=1.0,
+        default=None,
         metavar="M",
         help="stop in auto when the cross-track error exceeds M metres after acquisition "
-        "(default 1.0; 0 turns the check off)",
+        "(default 1.0; 0 turns the check off; with --config robot.toml's [controller] "
+        "max_xte_abort_m says it)",
     )
     p.add_argument(
         "--link-timeout",
@@ -357,8 +358,22 @@ def state_directory(args: argparse.Namespace, config_path: Path | None = None) -
             raise ValueError(f"--state {state}: not a directory")
         return d
     if config:
-        return Path(config).parent
+        return Path(config).parent / _configured_state_dir(Path(config))
     return None
+
+
+def _configured_state_dir(config: Path) -> str:
+    """robot.toml's [state] dir (relative to its folder; `altar world` writes one per robot of
+    a fleet, whose files share a folder), else "." (the folder itself)."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(config.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return "."  # load_robot_config reports it, naming the file
+    state = data.get("state")
+    d = state.get("dir") if isinstance(state, dict) else None
+    return d if isinstance(d, str) and d else "."
 
 
 def calibration_file(args: argparse.Namespace, configured: Path | None) -> Path | None:
@@ -427,6 +442,14 @@ def run(args: argparse.Namespace) -> int:
     if args.config:
         from altar.runtime.hardware import run_hardware
 
+        if args.max_xte_abort is not None:
+            print(
+                "altar robot: --max-xte-abort is for --scenario runs; with --config set "
+                "[controller] max_xte_abort_m in robot.toml",
+                file=sys.stderr,
+            )
+            return 2
+
         return run_hardware(args, record)
     if args.allow_client and not args.tls:
         print("altar robot: --allow-client needs --tls DIR", file=sys.stderr)
@@ -478,7 +501,7 @@ def run(args: argparse.Namespace) -> int:
         controller=args.controller,
         require_rtk_fixed=not args.no_require_rtk,
         rtk_loss=args.rtk_loss,
-        max_xte_abort_m=args.max_xte_abort if args.max_xte_abort > 0 else None,
+        max_xte_abort_m=1.0 if args.max_xte_abort is None else (args.max_xte_abort or None),
         tls_dir=Path(args.tls) if args.tls else None,
         allowed_clients=frozenset(args.allow_client) if args.allow_client else None,
         insecure=args.insecure,

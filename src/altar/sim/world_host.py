@@ -52,9 +52,11 @@ def robot_toml_text(
     base_port: int,
     listen: str = DEFAULT_LISTEN,
     calibration_file: str | None = None,
+    state_dir: str | None = None,
 ) -> str:
     """A robot.toml for the emulated devices, configured as the scenario's `[robot]` says
-    (antenna, wheel factor, estimator: what the robot was told, not the truth)."""
+    (antenna, wheel factor, estimator: what the robot was told, not the truth). `state_dir`:
+    the robot's own state directory, relative to the file (a fleet's files share a folder)."""
     lat, lon = scenario.origin
     ax, ay = scenario.configured_antenna_m
     lines = [
@@ -83,6 +85,8 @@ def robot_toml_text(
     ]
     if calibration_file is not None:
         lines += ["[calibration]", f"file = {_toml_str(calibration_file)}"]
+    if state_dir is not None:
+        lines += ["[state]", f"dir = {_toml_str(state_dir)}"]
     return "\n".join(lines) + "\n"
 
 
@@ -149,6 +153,9 @@ class WorldHost:
             scenario.faults, self.gps, self.compass, self.base, seed=scenario.seed
         )
         self.t0_monotonic_s = 0.0
+        #: Put before the host's log lines (a fleet's world names the robot).
+        self.log_prefix = ""
+        self._stops = 0
         self._ticker: asyncio.Task[None] | None = None
 
     @property
@@ -163,35 +170,46 @@ class WorldHost:
     def base_address(self) -> tuple[str, int]:
         return self.base.address
 
-    async def start(self) -> None:
-        """Bring the three devices up and start the world's clock."""
+    async def start(self, *, clock: bool = True) -> None:
+        """Bring the three devices up and start the world's clock (`clock=False`: the caller
+        advances the world itself with `advance`, as a fleet's world does for all its robots)."""
         self.directory.mkdir(parents=True, exist_ok=True)
         await self.gps.start()
         await self.compass.start()
         await self.base.start()
         self.t0_monotonic_s = time.monotonic()
-        self._ticker = asyncio.create_task(self._tick(), name="world")
+        if clock:
+            self._ticker = asyncio.create_task(self._tick(), name="world")
+
+    def advance(self, t_s: float) -> None:
+        """Step the world to t_s (world seconds), injecting the faults as it passes them."""
+        world = self.world
+        while world.t + 0.005 <= t_s:
+            world.step()
+            self.faults.update(world.t)
+        counters = self.base.base.counters
+        if counters.watchdog_stops != self._stops:
+            self._stops = counters.watchdog_stops
+            # Warning level: the operator of a crash test wants to see the base act.
+            log.warning(
+                "%srobuBOX watchdog: no command for %.1f s at t = %.2f s, wheels stopped",
+                self.log_prefix,
+                self.base.config.base.watchdog_s,
+                world.t,
+            )
 
     async def _tick(self) -> None:
-        world, t0 = self.world, self.t0_monotonic_s
-        stops = 0
+        t0 = self.t0_monotonic_s
         while True:
-            t = time.monotonic() - t0
-            while world.t + 0.005 <= t:
-                world.step()
-                self.faults.update(world.t)
-            counters = self.base.base.counters
-            if counters.watchdog_stops != stops:
-                stops = counters.watchdog_stops
-                # Warning level: the operator of a crash test wants to see the base act.
-                log.warning(
-                    "robuBOX watchdog: no command for %.1f s at t = %.2f s, wheels stopped",
-                    self.base.config.base.watchdog_s,
-                    world.t,
-                )
+            self.advance(time.monotonic() - t0)
             await asyncio.sleep(TICK_S)
 
-    def robot_toml(self, listen: str = DEFAULT_LISTEN, calibration_file: str | None = None) -> str:
+    def robot_toml(
+        self,
+        listen: str = DEFAULT_LISTEN,
+        calibration_file: str | None = None,
+        state_dir: str | None = None,
+    ) -> str:
         host, port = self.base_address
         return robot_toml_text(
             self.scenario,
@@ -201,6 +219,7 @@ class WorldHost:
             port,
             listen,
             calibration_file,
+            state_dir,
         )
 
     async def stop(self) -> None:
