@@ -15,7 +15,6 @@ import shapely
 from shapely.geometry import LineString, Point
 
 from altar.cli import main
-from altar.fleet.supervisor import SHARP_CORNER_REACH_M
 from altar.fleetwork.report import fleet_report, sent_path
 from altar.fleetwork.run import FleetResult, simulate_fleet
 from altar.fleetwork.scenario import load_fleet_scenario
@@ -95,7 +94,7 @@ def _off_path_unclaimed_m(result: FleetResult) -> float:
         xs, ys = np.asarray(tr.x), np.asarray(tr.y)
         held = sup.robots[rr.name].disc_corners
         discs = shapely.union_all(
-            [Point(pts[j]).buffer(SHARP_CORNER_REACH_M - 0.01) for j in held if j < len(pts)]
+            [Point(pts[j]).buffer(reach - 0.01) for j, reach in held.items() if j < len(pts)]
         )
         samples = shapely.points(xs, ys)
         off = shapely.distance(LineString(pts), samples)

@@ -38,6 +38,9 @@ from altar.fleet.work import ARC_TASK, ROW_TASK, FleetWork, Task, _split_by, spl
 from altar.vehicle.params import VehicleParams
 
 XY = tuple[float, float]
+#: A robot's claim: its path (or spot), the discs round corners it may drive wide (or None), and
+#: the lanes (offset, along-row extent) of the rows in it.
+Claim = tuple[BaseGeometry | None, BaseGeometry | None, list[tuple[float, float, float]]]
 
 #: A transit corner the corner planner cannot drive may be driven wide, up to this far from its
 #: vertex (m): the default law's join swings out where a corner has too little room (a 3.7 m
@@ -47,6 +50,9 @@ SHARP_CORNER_REACH_M = 4.5
 #: (its claim holds a disc round the corner); within STANDING_AT_M of it, it stands there (m).
 STANDSTILL_TURN_DEG = 20.0
 STANDING_AT_M = 0.5
+#: How far such a start may swing out from a corner of up to 90° (1.3 m was seen), m; sharper
+#: corners take SHARP_CORNER_REACH_M.
+STANDSTILL_REACH_M = 1.5
 #: Sides of the polygon a transit keeps out of round a robot that will not move: 22.5° corners
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
@@ -125,8 +131,9 @@ class _Robot:
     hold_time_s: float = 0.0
     blocked_by: set[str] = field(default_factory=set)
     parked: bool = False
-    #: Path points its held claims have held a disc round (corners it may drive wide).
-    disc_corners: set[int] = field(default_factory=set)
+    #: Path points its held claims have held a disc round (corners it may drive wide), with
+    #: the disc's radius (m).
+    disc_corners: dict[int, float] = field(default_factory=dict)
 
     @property
     def grant_end_s(self) -> float:
@@ -372,18 +379,18 @@ class Supervisor:
                 out.append(cmd)
         return out
 
-    def _claim(
-        self, r: _Robot, hold: bool = False
-    ) -> tuple[BaseGeometry, list[tuple[float, float, float]]]:
-        """The robot's claim: its position and the path from there to its grant end; the lanes
-        of the rows in it. `hold`: the claim is held (not a grant being tried): the corners it
-        holds a disc round are recorded in `r.disc_corners`."""
+    def _claim(self, r: _Robot, hold: bool = False) -> Claim:
+        """The robot's claim: its position and the path from there to its grant end (None: it
+        stands, and its spot is its only disc), the discs round the corners it may drive wide
+        (where it may be off its path; None: none), and the lanes of the rows in it.
+        `hold`: the claim is held (not a grant being tried): its discs are recorded in
+        `r.disc_corners`."""
         p = r.path
         coasting = r.down and abs(r.v) >= self.params.standing_mps
         if r.sent == 0 or (r.down and not coasting) or r.done:
             # Standing for good, or with nothing more to drive: only its spot (no rows: a robot
             # parked at a row's end does not hold the rows beside it).
-            return Point(r.pos), []
+            return None, Point(r.pos), []
         # A robot just stopped by a failsafe still brakes along its path: its claim stays.
         end = r.sent - 1
         pts = [r.pos, p.point_at(r.seg, r.s), *p.points[r.seg + 1 : end + 1]]
@@ -399,7 +406,7 @@ class Supervisor:
         # change just short of a corner).
         last = len(p.points) - 2
         corners = {j for j in range(max(r.seg + 1, 1), min(end, last) + 1)}
-        wide = {j for j in corners if not self._drivable(p.points, j)}
+        wide = {j: SHARP_CORNER_REACH_M for j in corners if not self._drivable(p.points, j)}
         # A robot that stops at a corner (its grant ends there, or it stands there, held or
         # done before more work was added) sets off again from standstill: the law's join may
         # swing out there however much room the corner has (1.3 m was seen at a 90° corner).
@@ -410,13 +417,14 @@ class Supervisor:
                 for j in (r.seg, r.seg + 1)
                 if 1 <= j <= last and math.dist(p.points[j], r.pos) < STANDING_AT_M
             }
-        wide |= {j for j in stops if _turn_deg(p.points, j) > STANDSTILL_TURN_DEG}
+        for j in stops:
+            turn = _turn_deg(p.points, j)
+            if turn > STANDSTILL_TURN_DEG and j not in wide:
+                wide[j] = STANDSTILL_REACH_M if turn <= 90.5 else SHARP_CORNER_REACH_M
         if hold:
-            r.disc_corners |= wide
-        discs = [Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4) for j in sorted(wide)]
-        if discs:
-            geom = shapely.union_all([geom, *discs])
-        return geom, lanes
+            r.disc_corners.update(wide)
+        discs = [Point(p.points[j]).buffer(wide[j], quad_segs=4) for j in sorted(wide)]
+        return geom, (shapely.union_all(discs) if discs else None), lanes
 
     def _drivable(self, points: Sequence[XY], j: int) -> bool:
         """The corner planner can drive the corner at point j (it may take half of its shorter
@@ -425,20 +433,31 @@ class Supervisor:
         # 2 cm of slack: the planner's own transits step off by exactly min_leg (room = half).
         return corner_fits(self.needs, math.radians(_turn_deg(points, j)), room + 0.02)
 
-    def _conflicts(
-        self,
-        me: str,
-        geom: BaseGeometry,
-        lanes: list[tuple[float, float, float]],
-        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
-    ) -> set[str]:
+    def _conflicts(self, me: str, mine: Claim, claims: Mapping[str, Claim]) -> set[str]:
         # Rows nearer than the clearance are neighbours too: two robots on them could not pass.
         near = max(1.5 * self.work.width_m, self.params.clearance_m)
+        prm = self.params
+        geom, disc, lanes = mine
         hit: set[str] = set()
-        for other, (g, ol) in claims.items():
+        for other, (g, od, ol) in claims.items():
             if other == me:
                 continue
-            if shapely.distance(geom, g) < self.params.clearance_m:
+            # A path claim needs its robot's margin, a disc (where it may be, off its path, at
+            # a corner) does not: path to path the clearance, a disc to a path the separation and
+            # one margin, disc to disc the separation. A robot that stands has its spot as its
+            # path and as a disc: it keeps moving robots' paths the clearance away (off the cut
+            # round it, where their transits may go) and their discs the separation.
+            a_path = geom if geom is not None else disc
+            b_path = g if g is not None else od
+            pairs = [(a_path, b_path, prm.clearance_m), (disc, od, prm.min_separation_m)]
+            if geom is not None and g is not None:
+                pairs += [
+                    (disc, g, prm.min_separation_m + prm.margin_m),
+                    (geom, od, prm.min_separation_m + prm.margin_m),
+                ]
+            if any(
+                a is not None and b is not None and shapely.distance(a, b) < d for a, b, d in pairs
+            ):
                 hit.add(other)
                 continue
             for lane, a0, a1 in lanes:
@@ -451,7 +470,7 @@ class Supervisor:
         self,
         t_s: float,
         r: _Robot,
-        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
+        claims: Mapping[str, Claim],
     ) -> Command | None:
         p, prm = r.path, self.params
         n = len(p.points)
@@ -466,8 +485,7 @@ class Supervisor:
             h += 1
         old = r.sent
         r.sent = h + 1
-        geom, lanes = self._claim(r)
-        blockers = self._conflicts(r.name, geom, lanes, claims)
+        blockers = self._conflicts(r.name, self._claim(r), claims)
         if blockers:
             r.sent = old
             r.blocked_by = blockers
