@@ -46,13 +46,6 @@ Claim = tuple[BaseGeometry | None, BaseGeometry | None, list[tuple[float, float,
 #: vertex (m): the default law's join swings out where a corner has too little room (a 3.7 m
 #: excursion was seen at a 135° transit corner with a 2.2 m leg after it).
 SHARP_CORNER_REACH_M = 4.5
-#: A robot that sets off from standstill at a corner turning more than this (deg) may swing out
-#: (its claim holds a disc round the corner); within STANDING_AT_M of it, it stands there (m).
-STANDSTILL_TURN_DEG = 20.0
-STANDING_AT_M = 0.5
-#: How far such a start may swing out from a corner of up to 90° (1.3 m was seen), m; sharper
-#: corners take SHARP_CORNER_REACH_M.
-STANDSTILL_REACH_M = 1.5
 #: Sides of the polygon a transit keeps out of round a robot that will not move: 22.5° corners
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
@@ -407,20 +400,6 @@ class Supervisor:
         last = len(p.points) - 2
         corners = {j for j in range(max(r.seg + 1, 1), min(end, last) + 1)}
         wide = {j: SHARP_CORNER_REACH_M for j in corners if not self._drivable(p.points, j)}
-        # A robot that stops at a corner (its grant ends there, or it stands there, held or
-        # done before more work was added) sets off again from standstill: the law's join may
-        # swing out there however much room the corner has (1.3 m was seen at a 90° corner).
-        stops = {end} if 1 <= end <= last else set()
-        if abs(r.v) < self.params.standing_mps:
-            stops |= {
-                j
-                for j in (r.seg, r.seg + 1)
-                if 1 <= j <= last and math.dist(p.points[j], r.pos) < STANDING_AT_M
-            }
-        for j in stops:
-            turn = _turn_deg(p.points, j)
-            if turn > STANDSTILL_TURN_DEG and j not in wide:
-                wide[j] = STANDSTILL_REACH_M if turn <= 90.5 else SHARP_CORNER_REACH_M
         if hold:
             r.disc_corners.update(wide)
         discs = [Point(p.points[j]).buffer(wide[j], quad_segs=4) for j in sorted(wide)]
