@@ -512,11 +512,11 @@ class Supervisor:
             ahead.append(LineString(pts) if len(pts) >= 2 else Point(pts[0]))
             # Its claims will hold a disc round the corners it may drive wide: a spot near one
             # would block it for good.
-            q = o.path.points
+            way = o.path.points
             ahead += [
-                Point(q[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
-                for j in range(max(o.seg + 1, 1), len(q) - 1)
-                if not self._drivable(q, j)
+                Point(way[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
+                for j in range(max(o.seg + 1, 1), len(way) - 1)
+                if not self._drivable(way, j)
             ]
         if not ahead:
             return
