@@ -7,6 +7,7 @@ import heapq
 import math
 
 from shapely.geometry import LineString, Polygon
+from shapely.geometry.base import BaseGeometry
 from shapely.prepared import prep
 
 from altar.field.rows import rings_xy
@@ -50,11 +51,20 @@ class RouteBuilder:
 class TransitSpace:
     """Where the body's centre may go, with a path finder for transits."""
 
-    def __init__(self, field: Polygon, reach: float, half_width: float) -> None:
+    def __init__(
+        self,
+        field: Polygon,
+        reach: float,
+        half_width: float,
+        keep_out: BaseGeometry | None = None,
+    ) -> None:
+        """`keep_out`: areas the body's centre must not enter, as given (not widened by the
+        body: a polygon's sharp corners stay sharp, so a path round it has few corners)."""
         self.reach = reach
         self.field = prep(field)
         # Transits run straight between passes: the body's half width is their clearance.
-        self.safe = field.buffer(-half_width * 0.999, quad_segs=4)
+        safe = field.buffer(-half_width * 0.999, quad_segs=4)
+        self.safe = safe.difference(keep_out) if keep_out is not None else safe
         self._safe_p = prep(self.safe.buffer(1e-6))
         nodes: list[XY] = []
         # Path nodes from the safe area shrunk by more than the simplification moves a ring, so

@@ -38,11 +38,18 @@ from altar.fleet.work import ARC_TASK, ROW_TASK, FleetWork, Task, _split_by, spl
 from altar.vehicle.params import VehicleParams
 
 XY = tuple[float, float]
+#: A robot's claim: its path (or spot), the discs round corners it may drive wide (or None), and
+#: the lanes (offset, along-row extent) of the rows in it.
+Claim = tuple[BaseGeometry | None, BaseGeometry | None, list[tuple[float, float, float]]]
 
 #: A transit corner the corner planner cannot drive may be driven wide, up to this far from its
 #: vertex (m): the default law's join swings out where a corner has too little room (a 3.7 m
 #: excursion was seen at a 135° transit corner with a 2.2 m leg after it).
 SHARP_CORNER_REACH_M = 4.5
+#: Sides of the polygon a transit keeps out of round a robot that will not move: 22.5° corners
+#: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
+#: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
+KEEP_OUT_SIDES = 16
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
 #: where transits may go (they keep 0.1 m beyond the keep-out).
 CUT_EXTRA_M = 0.3
@@ -117,6 +124,9 @@ class _Robot:
     hold_time_s: float = 0.0
     blocked_by: set[str] = field(default_factory=set)
     parked: bool = False
+    #: Path points its held claims have held a disc round (corners it may drive wide), with
+    #: the disc's radius (m).
+    disc_corners: dict[int, float] = field(default_factory=dict)
 
     @property
     def grant_end_s(self) -> float:
@@ -193,16 +203,16 @@ class Supervisor:
         return math.atan2(b[1] - a[1], b[0] - a[0])
 
     def _make_space(self) -> TransitSpace:
-        field: BaseGeometry = self.plan.field
-        # Transits keep their centre line keep_out + 0.1 m from a robot that will not move (the
-        # transit space already keeps half the body's width off every edge).
-        r = max(self._keep_out_m + 0.1 - self.needs.body_half_width_m, 0.1)
-        for p in self._obstacles.values():
-            field = field.difference(Point(p).buffer(r, quad_segs=8))
-        if not isinstance(field, Polygon):
-            parts = [g for g in getattr(field, "geoms", []) if isinstance(g, Polygon)]
-            field = max(parts, key=lambda g: g.area) if parts else self.plan.field
-        return TransitSpace(field, self.needs.body_reach_m, self.needs.body_half_width_m)
+        # Transits keep their centre line keep_out + 0.1 m from a robot that will not move: a
+        # polygon round it with that inradius. Its corners stay sharp in the transit space (it is
+        # not widened by the body), so a transit round it has legs long enough for its corners
+        # to be drivable: an undrivable one would be claimed with a 4.5 m disc, which would
+        # reach the robot it goes round, and the robot going round would wait for good.
+        holes = [_ring_polygon(p, self._keep_out_m + 0.1) for p in self._obstacles.values()]
+        keep = shapely.union_all(holes) if holes else None
+        return TransitSpace(
+            self.plan.field, self.needs.body_reach_m, self.needs.body_half_width_m, keep
+        )
 
     def _assign_blocks(self) -> None:
         """Give each robot a row block. When the arcs end on the innermost pass, robots keep
@@ -263,16 +273,13 @@ class Supervisor:
         p = r.path
         prm = self.params
         prev = r.spans[-1][0] if r.spans else None
-        if task.kind == ROW_TASK and not (prev is not None and task.lead_from == prev.id):
+        straight = prev is not None and _follows(prev, task, p.end)
+        if task.kind == ROW_TASK and not straight:
             task = self._oriented(task, p.end)
         lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
         phase = 0 if task.kind == ARC_TASK else 1
         start = task.points[0]
-        if (
-            prev is not None
-            and task.lead_from == prev.id
-            and math.dist(p.end, prev.points[-1]) < 1e-6
-        ):
+        if straight:
             # The plan's turn: its points after the previous row's end, then this row's start.
             if task.lead:
                 for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
@@ -355,25 +362,28 @@ class Supervisor:
         for r in self.robots.values():
             if r.done and not r.parked:
                 self._park(r)
-        claims = {n: self._claim(r) for n, r in self.robots.items()}
+        claims = {n: self._claim(r, hold=True) for n, r in self.robots.items()}
         for name, r in self.robots.items():
             if r.down:
                 continue
             cmd = self._grant(t_s, r, claims)
             if cmd is not None:
-                claims[name] = self._claim(r)
+                claims[name] = self._claim(r, hold=True)
                 out.append(cmd)
         return out
 
-    def _claim(self, r: _Robot) -> tuple[BaseGeometry, list[tuple[float, float, float]]]:
-        """The robot's claim: its position and the path from there to its grant end; the lanes
-        of the rows in it."""
+    def _claim(self, r: _Robot, hold: bool = False) -> Claim:
+        """The robot's claim: its position and the path from there to its grant end (None: it
+        stands, and its spot is its only disc), the discs round the corners it may drive wide
+        (where it may be off its path; None: none), and the lanes of the rows in it.
+        `hold`: the claim is held (not a grant being tried): its discs are recorded in
+        `r.disc_corners`."""
         p = r.path
         coasting = r.down and abs(r.v) >= self.params.standing_mps
         if r.sent == 0 or (r.down and not coasting) or r.done:
             # Standing for good, or with nothing more to drive: only its spot (no rows: a robot
             # parked at a row's end does not hold the rows beside it).
-            return Point(r.pos), []
+            return None, Point(r.pos), []
         # A robot just stopped by a failsafe still brakes along its path: its claim stays.
         end = r.sent - 1
         pts = [r.pos, p.point_at(r.seg, r.s), *p.points[r.seg + 1 : end + 1]]
@@ -383,16 +393,17 @@ class Supervisor:
             if math.dist(q, uniq[-1]) > 1e-9:
                 uniq.append(q)
         geom: BaseGeometry = LineString(uniq) if len(uniq) >= 2 else Point(uniq[0])
-        # A sharp corner of a transit may be driven wide (the law's join swings out where the
-        # corner has too little room): the claim holds a disc round it.
-        wide = [
-            Point(p.points[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
-            for j in range(max(r.seg + 1, 1), min(end, len(p.points) - 2) + 1)
-            if TRANSIT in (p.kinds[j - 1], p.kinds[j]) and not self._drivable(p.points, j)
-        ]
-        if wide:
-            geom = shapely.union_all([geom, *wide])
-        return geom, lanes
+        # A corner the corner planner cannot drive may be driven wide (the law's join swings out
+        # where the corner has too little room): the claim holds a disc round it. The plan's own
+        # corners all fit; the fleet's make such corners (transits, a headland arc cut or a lane
+        # change just short of a corner).
+        last = len(p.points) - 2
+        corners = {j for j in range(max(r.seg + 1, 1), min(end, last) + 1)}
+        wide = {j: SHARP_CORNER_REACH_M for j in corners if not self._drivable(p.points, j)}
+        if hold:
+            r.disc_corners.update(wide)
+        discs = [Point(p.points[j]).buffer(wide[j], quad_segs=4) for j in sorted(wide)]
+        return geom, (shapely.union_all(discs) if discs else None), lanes
 
     def _drivable(self, points: Sequence[XY], j: int) -> bool:
         """The corner planner can drive the corner at point j (it may take half of its shorter
@@ -401,20 +412,31 @@ class Supervisor:
         # 2 cm of slack: the planner's own transits step off by exactly min_leg (room = half).
         return corner_fits(self.needs, math.radians(_turn_deg(points, j)), room + 0.02)
 
-    def _conflicts(
-        self,
-        me: str,
-        geom: BaseGeometry,
-        lanes: list[tuple[float, float, float]],
-        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
-    ) -> set[str]:
+    def _conflicts(self, me: str, mine: Claim, claims: Mapping[str, Claim]) -> set[str]:
         # Rows nearer than the clearance are neighbours too: two robots on them could not pass.
         near = max(1.5 * self.work.width_m, self.params.clearance_m)
+        prm = self.params
+        geom, disc, lanes = mine
         hit: set[str] = set()
-        for other, (g, ol) in claims.items():
+        for other, (g, od, ol) in claims.items():
             if other == me:
                 continue
-            if shapely.distance(geom, g) < self.params.clearance_m:
+            # A path claim needs its robot's margin, a disc (where it may be, off its path, at
+            # a corner) does not: path to path the clearance, a disc to a path the separation and
+            # one margin, disc to disc the separation. A robot that stands has its spot as its
+            # path and as a disc: it keeps moving robots' paths the clearance away (off the cut
+            # round it, where their transits may go) and their discs the separation.
+            a_path = geom if geom is not None else disc
+            b_path = g if g is not None else od
+            pairs = [(a_path, b_path, prm.clearance_m), (disc, od, prm.min_separation_m)]
+            if geom is not None and g is not None:
+                pairs += [
+                    (disc, g, prm.min_separation_m + prm.margin_m),
+                    (geom, od, prm.min_separation_m + prm.margin_m),
+                ]
+            if any(
+                a is not None and b is not None and shapely.distance(a, b) < d for a, b, d in pairs
+            ):
                 hit.add(other)
                 continue
             for lane, a0, a1 in lanes:
@@ -427,7 +449,7 @@ class Supervisor:
         self,
         t_s: float,
         r: _Robot,
-        claims: Mapping[str, tuple[BaseGeometry, list[tuple[float, float, float]]]],
+        claims: Mapping[str, Claim],
     ) -> Command | None:
         p, prm = r.path, self.params
         n = len(p.points)
@@ -442,8 +464,7 @@ class Supervisor:
             h += 1
         old = r.sent
         r.sent = h + 1
-        geom, lanes = self._claim(r)
-        blockers = self._conflicts(r.name, geom, lanes, claims)
+        blockers = self._conflicts(r.name, self._claim(r), claims)
         if blockers:
             r.sent = old
             r.blocked_by = blockers
@@ -489,6 +510,14 @@ class Supervisor:
                 continue
             pts = [o.pos, *o.path.points[o.seg + 1 :]]
             ahead.append(LineString(pts) if len(pts) >= 2 else Point(pts[0]))
+            # Its claims will hold a disc round the corners it may drive wide: a spot near one
+            # would block it for good.
+            way = o.path.points
+            ahead += [
+                Point(way[j]).buffer(SHARP_CORNER_REACH_M, quad_segs=4)
+                for j in range(max(o.seg + 1, 1), len(way) - 1)
+                if not self._drivable(way, j)
+            ]
         if not ahead:
             return
         rest = shapely.union_all(ahead)
@@ -614,6 +643,29 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+def _follows(prev: Task, task: Task, here: XY) -> bool:
+    """The robot, at `here` at the end of `prev`, comes straight from the task before `task` in
+    the plan, at the end the plan's turn into `task` starts from. A previous row worked the other
+    way (towards a robot that will not move) or cut short ends elsewhere: the plan's turn would
+    then begin with a reversal on the spot and run back along the row, so a transit is made."""
+    if task.lead_from != prev.id or math.dist(here, prev.points[-1]) >= 1e-6:
+        return False
+    origin = task.lead[0] if task.lead else task.points[0]
+    return math.dist(here, origin) < 1e-6
+
+
+def _ring_polygon(c: XY, inradius: float) -> Polygon:
+    """A regular polygon of KEEP_OUT_SIDES sides round c, its sides `inradius` from it."""
+    half = math.pi / KEEP_OUT_SIDES
+    r = inradius / math.cos(half)
+    return Polygon(
+        [
+            (c[0] + r * math.cos(half + 2.0 * half * k), c[1] + r * math.sin(half + 2.0 * half * k))
+            for k in range(KEEP_OUT_SIDES)
+        ]
+    )
 
 
 def _reversed(t: Task) -> Task:
