@@ -156,6 +156,8 @@ def test_no_reversals_on_random_routes(
     heading_error=st.floats(-1.0, 1.0),
     dt=st.floats(0.0, 0.2),
 )
+# The linear limiter sheds speed for the yaw rate: the full command is judged after it.
+@example(v_now=2.0, v_target=2.5, xte=0.0, heading_error=1.0, dt=0.0)
 def test_off_the_path_the_speed_rises_gently(
     v_now: float, v_target: float, xte: float, heading_error: float, dt: float
 ) -> None:
@@ -187,7 +189,8 @@ def test_off_the_path_the_speed_rises_gently(
     before = VehicleState(v_left_mps=v_now, v_right_mps=v_now)
     v_period = _unsettled_speed(v_target, v_now, period, xte, heading_error, p)
     gentle = vehicle_step(before, limit_command(v_period, omega, limiter), period, ROBUROC4)
-    full = vehicle_step(before, limit_command(v_target, omega, limiter), period, ROBUROC4)
-    if v_target - omega * ROBUROC4.half_track_m >= v_now + ROBUROC4.wheel_accel_mps2 * period:
+    v_full, w_full = limit_command(v_target, omega, limiter)
+    full = vehicle_step(before, (v_full, w_full), period, ROBUROC4)
+    if v_full - w_full * ROBUROC4.half_track_m >= v_now + ROBUROC4.wheel_accel_mps2 * period:
         assert full.v_right_mps - full.v_left_mps < 1e-9  # both pairs at full acceleration
     assert gentle.v_right_mps - gentle.v_left_mps >= 0.9 * p.unsettled_accel_mps2 * period
