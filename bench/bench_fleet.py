@@ -27,6 +27,7 @@ from typing import Any
 from altar.field.boundary import to_local
 from altar.field.plan import PlanRequest, plan_field
 from altar.fieldwork.files import read_field
+from altar.fleet.path import advance_along
 from altar.fleet.supervisor import RobotState, Supervisor
 from altar.vehicle.params import ROBUROC4
 from bench.table import print_table
@@ -181,21 +182,7 @@ class _Ideal:
         self.v = 0.0
 
     def step(self, dt: float, speed: float) -> None:
-        left = speed * dt
-        moved = 0.0
-        while left > 1e-12 and self.cursor < len(self.route):
-            tx, ty = self.route[self.cursor]
-            d = math.dist(self.pos, (tx, ty))
-            if d <= left:
-                self.pos, left, moved = (tx, ty), left - d, moved + d
-                self.cursor += 1
-            else:
-                f = left / d
-                self.pos = (
-                    self.pos[0] + (tx - self.pos[0]) * f,
-                    self.pos[1] + (ty - self.pos[1]) * f,
-                )
-                moved, left = moved + left, 0.0
+        self.pos, self.cursor, moved = advance_along(self.pos, self.route, self.cursor, speed * dt)
         self.v = moved / dt
 
 

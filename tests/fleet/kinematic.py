@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from altar.fleet.path import advance_along
 from altar.fleet.supervisor import RobotState, Supervisor
 
 XY = tuple[float, float]
@@ -25,24 +26,9 @@ class IdealRobot:
         if self.down or self.aborted:
             self.v = 0.0
             return
-        left = self.speed * dt
-        moved = 0.0
-        while left > 1e-12 and self.cursor < len(self.route):
-            tx, ty = self.route[self.cursor]
-            d = math.hypot(tx - self.pos[0], ty - self.pos[1])
-            if d <= left:
-                self.pos = (tx, ty)
-                left -= d
-                moved += d
-                self.cursor += 1
-            else:
-                f = left / d
-                self.pos = (
-                    self.pos[0] + (tx - self.pos[0]) * f,
-                    self.pos[1] + (ty - self.pos[1]) * f,
-                )
-                moved += left
-                left = 0.0
+        self.pos, self.cursor, moved = advance_along(
+            self.pos, self.route, self.cursor, self.speed * dt
+        )
         self.v = moved / dt
 
 

@@ -22,6 +22,7 @@ from altar.fleet.mcc import (
     FleetRunParams,
     Send,
 )
+from altar.fleet.path import advance_along
 from altar.protocol.codes import GuidanceFlag, Mode
 from altar.vehicle.params import ROBUROC4
 
@@ -50,20 +51,8 @@ class Robot:
         self.stopped = False
 
     def step(self, dt: float) -> None:
-        left, moved = (self.speed * dt if self.mode == Mode.AUTO and not self.stopped else 0.0), 0.0
-        while left > 1e-12 and self.cursor < len(self.route):
-            tx, ty = self.route[self.cursor]
-            d = math.dist(self.pos, (tx, ty))
-            if d <= left:
-                self.pos, left, moved = (tx, ty), left - d, moved + d
-                self.cursor += 1
-            else:
-                f = left / d
-                self.pos = (
-                    self.pos[0] + (tx - self.pos[0]) * f,
-                    self.pos[1] + (ty - self.pos[1]) * f,
-                )
-                moved, left = moved + left, 0.0
+        left = self.speed * dt if self.mode == Mode.AUTO and not self.stopped else 0.0
+        self.pos, self.cursor, moved = advance_along(self.pos, self.route, self.cursor, left)
         self.v = moved / dt
 
 

@@ -23,6 +23,25 @@ XY = tuple[float, float]
 Lane = tuple[float, float, float]  # lane offset, along-row min, along-row max (m)
 
 
+def advance_along(
+    pos: XY, route: list[XY], cursor: int, distance_m: float
+) -> tuple[XY, int, float]:
+    """Move from pos towards route[cursor], then on through the route, by distance_m (an ideal
+    robot following its waypoints exactly): (new position, new cursor, distance moved)."""
+    left, moved = distance_m, 0.0
+    while left > 1e-12 and cursor < len(route):
+        tx, ty = route[cursor]
+        d = math.dist(pos, (tx, ty))
+        if d <= left:
+            pos, left, moved = (tx, ty), left - d, moved + d
+            cursor += 1
+        else:
+            f = left / d
+            pos = (pos[0] + (tx - pos[0]) * f, pos[1] + (ty - pos[1]) * f)
+            moved, left = moved + left, 0.0
+    return pos, cursor, moved
+
+
 @dataclass(slots=True)
 class RobotPath:
     points: list[XY] = field(default_factory=list)
