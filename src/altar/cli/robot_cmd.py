@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import logging
-import signal
 import sys
 from pathlib import Path
 from typing import Any
 
 from altar.cli.argtypes import directory, existing_file, non_negative_float, output_file
 from altar.cli.logsetup import configure_logging
+from altar.runtime.signals import stop_on_signals
 from altar.runtime.state_store import CALIBRATION_FILE, LOGS_DIR
 from altar.sim.scenario import ScenarioError, load_scenario
 from altar.tls import TlsError
@@ -523,11 +522,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 async def _serve(robot: Any) -> int:
-    loop = asyncio.get_running_loop()
-    stop = asyncio.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     try:
         await robot.start()
     except (ValueError, TlsError) as e:  # the listen policy, or a bad key folder

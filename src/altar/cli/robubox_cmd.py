@@ -6,11 +6,11 @@ import argparse
 import asyncio
 import contextlib
 import logging
-import signal
 import sys
 from typing import Any
 
 from altar.cli.argtypes import listen_port, non_negative_float, positive_float, positive_int
+from altar.runtime.signals import stop_on_signals
 from altar.sim.robubox_base import BaseConfig, StandaloneVehicle, VehicleModel
 from altar.sim.robubox_emulator import DEFAULT_HOST, DEFAULT_PORT, EmulatorConfig, RobuboxEmulator
 from altar.vehicle import ROBUROC4
@@ -128,11 +128,7 @@ async def _serve(
         emulator.base.set_gamepad(True)
     host, port = emulator.address
     print(f"robubox emulator listening on {host}:{port}", file=sys.stderr, flush=True)
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals(off_main_thread_ok=True)
     try:
         if duration > 0:
             with contextlib.suppress(TimeoutError):

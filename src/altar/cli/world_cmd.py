@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
-import signal
 import sys
 from pathlib import Path
 from typing import Any
 
 from altar.cli.logsetup import configure_logging
+from altar.runtime.signals import stop_on_signals
 from altar.sim.scenario import ScenarioError, load_scenario
 
 _DESCRIPTION = """\
@@ -162,11 +161,7 @@ def run(args: argparse.Namespace) -> int:
 async def _serve(args: argparse.Namespace, scenario: Any, out: Path, devices: Path) -> int:
     from altar.sim.world_host import WorldHost, utc_time_of_day_s
 
-    loop = asyncio.get_running_loop()
-    stop = asyncio.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     host = WorldHost(scenario, devices, base_port=args.base_port, utc_at_t0_s=utc_time_of_day_s())
     try:
         await host.start()

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
-import signal
 import sys
 from pathlib import Path
 from typing import Any
+
+from altar.runtime.signals import stop_on_signals
 
 PROG = "altar world"
 
@@ -69,11 +69,7 @@ async def _serve(
     from altar.fleetwork.world_host import FleetWorldHost
     from altar.sim.world_host import utc_time_of_day_s
 
-    loop = asyncio.get_running_loop()
-    stop = asyncio.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     team = FleetWorldHost(fs, devices, base_port=args.base_port, utc_at_t0_s=utc_time_of_day_s())
     try:
         await team.start()

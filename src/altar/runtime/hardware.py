@@ -6,7 +6,6 @@ import argparse
 import asyncio
 import contextlib
 import logging
-import signal
 import sys
 import time
 from dataclasses import replace
@@ -22,6 +21,7 @@ from altar.runtime.config import ConfigError, RobotConfig, load_robot_config
 from altar.runtime.device_nodes import GpsNode, MagnetometerNode, RobuRoc4Node
 from altar.runtime.health_log import HealthLog
 from altar.runtime.runtime import Runtime, default_estimator
+from altar.runtime.signals import stop_on_signals
 from altar.tls import TlsError
 
 if TYPE_CHECKING:
@@ -152,10 +152,7 @@ async def _run(config: RobotConfig, record: RecordOptions | None = None) -> int:
     MagnetometerNode(topics, compass, lambda: runtime.controller.calibration)
     RobuRoc4Node(topics, base)
     loop = asyncio.get_running_loop()
-    stop = asyncio.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     task = asyncio.create_task(runtime.run(), name="runtime")
     health = asyncio.create_task(_log_health(runtime, clock), name="health-log")
     try:
