@@ -50,8 +50,7 @@ class PrecisionParams:
     #: changed under it, in study draws). Half leaves the other half to the yaw rate.
     settle_xte_m: float = 0.03
     settle_heading_rad: float = 0.1
-    unsettled_accel_fraction: float = 0.5
-    unsettled_accel_mps2: float = unsettled_accel_fraction * ROBUROC4.wheel_accel_mps2
+    unsettled_accel_mps2: float = 0.5 * ROBUROC4.wheel_accel_mps2
     #: The least time a speed-up is granted for (the chain's control period) (s): a first
     #: step (dt = 0) or a short one must still let the speed rise.
     min_step_s: float = 0.05
@@ -91,14 +90,16 @@ class PrecisionParams:
     @classmethod
     def for_vehicle(cls, vehicle: VehicleParams) -> PrecisionParams:
         """The law's defaults with the configured vehicle's limits; the planning decelerations
-        keep their margin below the vehicle's own (the RobuROC4's 2.73 m/s² gives 2.0)."""
+        keep their margin below the vehicle's own (the RobuROC4's 2.73 m/s² gives 2.0), the
+        unsettled acceleration its share of the vehicle's."""
         d = cls()
         brake = vehicle.wheel_decel_mps2 / ROBUROC4.wheel_decel_mps2
+        speed_up = vehicle.wheel_accel_mps2 / ROBUROC4.wheel_accel_mps2
         return cls(
             limits=CornerLimits.for_vehicle(vehicle),
             join=replace(d.join, decel_mps2=d.join.decel_mps2 * brake),
             decel_mps2=d.decel_mps2 * brake,
-            unsettled_accel_mps2=d.unsettled_accel_fraction * vehicle.wheel_accel_mps2,
+            unsettled_accel_mps2=d.unsettled_accel_mps2 * speed_up,
             max_yaw_rate_radps=vehicle.measured_max_yaw_rate_radps,
         )
 
@@ -110,6 +111,8 @@ class PrecisionParams:
             "stop_gain_per_s",
             "stop_tolerance_m",
             "max_yaw_rate_radps",
+            "unsettled_accel_mps2",
+            "min_step_s",
         ):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"PrecisionParams.{name} must be > 0, got {getattr(self, name)!r}")

@@ -170,14 +170,14 @@ def score(
         px, py = tr.x[i], tr.y[i]
         while seg < last:
             ln = lines[seg]
-            # A segment the vehicle heads against is not handed over: a short leg after a
-            # hairpin is within its change distance already from the long row before the
-            # hairpin, and the leg after it would be scored from there (docs/simulation.md).
             if ln.length - ln.along(px, py) > ln.change_m:
                 break
+            # A segment the vehicle heads against and then turns onto is not handed over yet:
+            # a short leg after a hairpin is within its change distance already from the long
+            # row before it, and the leg after it would be scored from there
+            # (docs/simulation.md). Decided once per segment, the first time it would hand over.
             against = not _heading_along(ln, tr.heading[i])
             if against and seg not in decided:
-                # Decided once per segment, the first time it would hand over heading against.
                 decided[seg] = _turns_onto(ln, tr, i)
             if against and decided.get(seg, False):
                 break
@@ -199,11 +199,7 @@ def score(
             s.max_all = ae
         scored = False
         if s.acquired_at is None:
-            if (
-                ae <= ACQUIRE_XTE_M
-                and _heading_along(ln, tr.heading[i])
-                and tr.v[i] > ACQUIRE_SPEED_MPS
-            ):
+            if ae <= ACQUIRE_XTE_M and along_it and tr.v[i] > ACQUIRE_SPEED_MPS:
                 s.acquired_at = i
                 s.acquired_s = along
                 before = ln.cross(prev_x, prev_y) if i > 0 else 0.0
