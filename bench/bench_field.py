@@ -101,9 +101,7 @@ def plan_coverage() -> None:
     """The plan's own coverage at 1.5 m: its strips swept along its polyline, each sample on the
     segment simulation.md's membership gives it (a vehicle leaves a segment its change distance
     before a corner) — the ceiling a perfectly tracking vehicle reaches."""
-    import shapely
-
-    from altar.field.coverage import _passes, plan_segments_per_point
+    from altar.field.coverage import _and, _passes, cover_union, plan_segments_per_point
 
     width = 1.5
     rows = []
@@ -114,7 +112,7 @@ def plan_coverage() -> None:
         plan = plan_field(local.polygon, PlanRequest(width), ROBUROC4)
         xs, ys, seg = plan_segments_per_point(plan.waypoints)
         strips = _passes(xs, ys, [plan.is_working(int(k)) for k in seg], width / 2.0)
-        covered = shapely.union_all(strips).intersection(plan.field).area
+        covered = _and(cover_union(strips), plan.field).area
         label = name if part is None else f"{name} part {part}"
         field_m2 = plan.field.area
         rows.append(

@@ -21,6 +21,7 @@ from shapely.geometry import LineString, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from altar.field.boundary import FieldError, to_local
+from altar.field.coverage import GRID_M
 from altar.field.estimate import estimate_time
 from altar.field.formats import parse_field
 from altar.field.plan import FieldPlan, PlanError, PlanRequest, plan_field
@@ -123,7 +124,7 @@ class Coverage:
         self._flushed = len(self._run)
         if strip.is_empty:
             return None
-        self.covered = shapely.union(self.covered, strip)
+        self.covered = shapely.union(self.covered, strip, grid_size=GRID_M)
         self.version += 1
         # Kept for take_new: a pass that ends between two takes still reaches the pages.
         self._pending.append(strip)
@@ -150,7 +151,7 @@ class Coverage:
         pts = self._run[max(0, self._flushed - 1) :]
         if len(pts) >= 2:
             strip = LineString(pts).buffer(self.width_m / 2.0, cap_style="flat")
-            covered = shapely.union(covered, strip)
+            covered = shapely.union(covered, strip, grid_size=GRID_M)
         return _polygons(shapely.simplify(covered, COVER_SIMPLIFY_M))
 
 

@@ -29,6 +29,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from altar.dashboard.fieldview import SAME_ROUTE_M, Coverage
+from altar.field.coverage import cover_union
 from altar.field.plan import WORKING_KINDS, FieldPlan
 
 XY = tuple[float, float]
@@ -306,7 +307,7 @@ class FleetCoverage:
         key = tuple(c.version for c in self.cover.values())
         if self._team is not None and self._team[0] == key:
             return self._team[1]
-        union: BaseGeometry = shapely.union_all([c.covered for c in self.cover.values()])
+        union: BaseGeometry = cover_union([c.covered for c in self.cover.values()])
         out: dict[str, Any] = {"covered_m2": round(float(union.area), 2), "ratio": None}
         if self.field is not None and self.field.area > 0:
             inside = float(shapely.intersection(union, self.field).area)

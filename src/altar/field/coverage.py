@@ -39,6 +39,38 @@ TILE_M = 4.0
 CHUNK_M = 20.0
 #: Scoring radius of simulation.md's segment membership (m).
 SCORING_RADIUS_M = 1.02
+#: Every overlay here snaps to this grid (m). GEOS's floating overlay (3.13 and 3.14 alike)
+#: loses whole pieces of a union of strips that touch along collinear edges: a 150 m row swept
+#: in 20 m chunks came out 120 m² (libgeos/geos#1344); snap-rounding is robust against it.
+GRID_M = 1e-6
+
+
+def _areal(g: BaseGeometry) -> BaseGeometry:
+    """The polygons of an overlay's result (two strips that touch meet in a line too, and a
+    snapped overlay refuses mixed dimensions)."""
+    if g.geom_type in ("Polygon", "MultiPolygon"):
+        return g
+    polys = [
+        p
+        for p in shapely.get_parts(shapely.get_parts(g))
+        if p.geom_type == "Polygon" and not p.is_empty
+    ]
+    return shapely.MultiPolygon(polys) if polys else Polygon()
+
+
+def cover_union(geoms: Sequence[BaseGeometry]) -> BaseGeometry:
+    """Union of coverage pieces, snapped to GRID_M (see there)."""
+    if not len(geoms):
+        return Polygon()
+    return _areal(shapely.union_all([_areal(g) for g in geoms], grid_size=GRID_M))
+
+
+def _and(a: BaseGeometry, b: BaseGeometry) -> BaseGeometry:
+    return _areal(shapely.intersection(_areal(a), _areal(b), grid_size=GRID_M))
+
+
+def _minus(a: BaseGeometry, b: BaseGeometry) -> BaseGeometry:
+    return _areal(shapely.difference(_areal(a), _areal(b), grid_size=GRID_M))
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,7 +116,7 @@ def _strip(xs: np.ndarray, ys: np.ndarray, half: float) -> BaseGeometry | None:
         line = LineString(np.column_stack([xs[a : b + 1], ys[a : b + 1]])).simplify(SIMPLIFY_M)
         if line.length > 0.0:
             parts.append(line.buffer(half, cap_style="flat", quad_segs=4))
-    return shapely.union_all(parts) if parts else None
+    return cover_union(parts) if parts else None
 
 
 def _multi_covered(strips: list[BaseGeometry]) -> BaseGeometry:
@@ -96,10 +128,10 @@ def _multi_covered(strips: list[BaseGeometry]) -> BaseGeometry:
     for k, s in enumerate(strips):
         cands = [j for j in tree.query(s) if j < k]
         if cands:
-            inter = s.intersection(shapely.union_all([strips[j] for j in cands]))
+            inter = _and(s, cover_union([strips[j] for j in cands]))
             if not inter.is_empty:
                 parts.append(inter)
-    return shapely.union_all(parts) if parts else Polygon()
+    return cover_union(parts)
 
 
 def plan_segments_per_point(
@@ -157,7 +189,7 @@ def _wheel_lines(
         s = _strip(wx, wy, half_tyre)
         if s is not None:
             parts.append(s)
-    return shapely.union_all(parts) if parts else Polygon()
+    return cover_union(parts)
 
 
 def raster_area(geom: BaseGeometry, cell_m: float = RASTER_M) -> float:
@@ -205,7 +237,7 @@ def _body_outside(
         corners.append(np.column_stack([x + c * a - s * b, y + s * a + c * b]))
     rings = np.stack(corners, axis=1)
     bodies = shapely.polygons(rings)
-    return shapely.union_all(bodies).difference(field)
+    return _minus(cover_union(bodies), field)
 
 
 @dataclass(frozen=True, slots=True)
@@ -257,10 +289,11 @@ def team_coverage(plan: FieldPlan, runs: Sequence[Run], vehicle: VehicleParams) 
         strips += _passes(xs, ys, working, half)
         true_w = _wheel_lines(xs, ys, hs, offset, half_tyre)
         line = LineString(run.path) if run.path is not None and len(run.path) >= 2 else plan_line
-        plan_w = line.buffer(offset + half_tyre, cap_style="flat", quad_segs=4).difference(
-            line.buffer(max(offset - half_tyre, 1e-6), cap_style="flat", quad_segs=4)
+        plan_w = _minus(
+            line.buffer(offset + half_tyre, cap_style="flat", quad_segs=4),
+            line.buffer(max(offset - half_tyre, 1e-6), cap_style="flat", quad_segs=4),
         )
-        trodden_parts.append(true_w.difference(plan_w))
+        trodden_parts.append(_minus(true_w, plan_w))
         outside_parts.append(_body_outside(field, xs, ys, hs, vehicle))
         dist += float(np.sum(np.hypot(np.diff(xs), np.diff(ys)))) if len(xs) > 1 else 0.0
         ts = np.asarray(run.t, float)
@@ -271,14 +304,14 @@ def team_coverage(plan: FieldPlan, runs: Sequence[Run], vehicle: VehicleParams) 
             moving = np.abs(np.asarray(run.speed, float)[:-1]) > 0.01
         work_s += float(np.sum(dt[w_arr & moving]))
         turn_s += float(np.sum(dt[~w_arr & moving]))
-    covered = (shapely.union_all(strips) if strips else Polygon()).intersection(field)
-    multi = _multi_covered(strips).intersection(field)
+    covered = _and(cover_union(strips), field)
+    multi = _and(_multi_covered(strips), field)
 
     pxs, pys, pseg = plan_segments_per_point(plan.waypoints)
     p_working = [plan.is_working(int(k)) for k in pseg]
-    plan_multi = _multi_covered(_passes(pxs, pys, p_working, half)).intersection(field)
-    trodden = (shapely.union_all(trodden_parts) if trodden_parts else Polygon()).intersection(field)
-    outside = shapely.union_all(outside_parts) if outside_parts else Polygon()
+    plan_multi = _and(_multi_covered(_passes(pxs, pys, p_working, half)), field)
+    trodden = _and(cover_union(trodden_parts), field)
+    outside = cover_union(outside_parts)
 
     field_m2 = float(field.area)
     figures = {
@@ -295,7 +328,7 @@ def team_coverage(plan: FieldPlan, runs: Sequence[Run], vehicle: VehicleParams) 
     return Coverage(
         figures=figures,
         covered=covered,
-        skipped=field.difference(covered),
+        skipped=_minus(field, covered),
         overlap=multi,
         trodden=trodden,
         outside=outside,
@@ -306,6 +339,7 @@ __all__ = [
     "WORKING_KINDS",
     "Coverage",
     "Run",
+    "cover_union",
     "coverage",
     "plan_segments_per_point",
     "raster_area",

@@ -132,6 +132,21 @@ def _strip_extents(rot: Polygon, rows: list[Row], y: float, width: float) -> Non
                 r.ex0 = max(min(r.x0, gx0), r.x0 - cap)
                 r.ex1 = min(max(r.x1, gx1), r.x1 + cap)
                 break
+    _merge_meeting(rows)
+
+
+def _merge_meeting(rows: list[Row]) -> None:
+    """Pieces of one line whose strips' reaches meet are one row: the line leaves the worked area
+    only at a pinch narrower than the strip, and two pieces run on past it would work the same
+    ground twice (the second half of the first piece then lies under the transit back)."""
+    k = 0
+    while k + 1 < len(rows):
+        a, b = rows[k], rows[k + 1]
+        if a.ex1 >= b.ex0:
+            rows[k] = Row(a.index, a.y, a.x0, b.x1, a.ex0, max(a.ex1, b.ex1))
+            del rows[k + 1]
+        else:
+            k += 1
 
 
 def cells(by_line: list[list[Row]]) -> list[list[Row]]:
