@@ -236,7 +236,7 @@ def _body_outside(
     for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
         corners.append(np.column_stack([x + c * a - s * b, y + s * a + c * b]))
     rings = np.stack(corners, axis=1)
-    bodies: list[BaseGeometry] = list(shapely.polygons(rings))
+    bodies: list[BaseGeometry] = list(np.atleast_1d(shapely.polygons(rings)))
     return _minus(cover_union(bodies), field)
 
 
