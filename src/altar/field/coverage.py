@@ -18,6 +18,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import shapely
@@ -236,7 +237,7 @@ def _body_outside(
     for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
         corners.append(np.column_stack([x + c * a - s * b, y + s * a + c * b]))
     rings = np.stack(corners, axis=1)
-    bodies: list[BaseGeometry] = list(np.atleast_1d(shapely.polygons(rings)))
+    bodies = cast("list[BaseGeometry]", list(shapely.polygons(rings)))
     return _minus(cover_union(bodies), field)
 
 
