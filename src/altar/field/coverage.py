@@ -237,7 +237,7 @@ def _body_outside(
     for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
         corners.append(np.column_stack([x + c * a - s * b, y + s * a + c * b]))
     rings = np.stack(corners, axis=1)
-    bodies = cast("list[BaseGeometry]", list(shapely.polygons(rings)))
+    bodies = cast("np.ndarray", shapely.polygons(rings)).tolist()
     return _minus(cover_union(bodies), field)
 
 
