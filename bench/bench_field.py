@@ -98,35 +98,35 @@ def planning() -> None:
 
 
 def plan_coverage() -> None:
-    """The plan's own coverage at 1.5 m: its strips swept along its polyline, each sample on the
-    segment simulation.md's membership gives it (a vehicle leaves a segment its change distance
-    before a corner) — the ceiling a perfectly tracking vehicle reaches."""
-    from altar.field.coverage import _and, _passes, cover_union, plan_segments_per_point
+    """The plan's own coverage: its strips swept along its polyline, each sample on the segment
+    simulation.md's membership gives it (a vehicle leaves a segment its change distance before a
+    corner) — the ceiling a perfectly tracking vehicle reaches; at the widths the targets cover
+    (an implement at least as wide as the body)."""
+    from altar.field.coverage import planned_cover
 
-    width = 1.5
     rows = []
-    for name, part in FIELDS:
-        if name == "rect_20ha.geojson":
-            continue  # square corners only: nothing oblique to show
-        local = to_local(read_field(DATA / name), part)
-        plan = plan_field(local.polygon, PlanRequest(width), ROBUROC4)
-        xs, ys, seg = plan_segments_per_point(plan.waypoints)
-        strips = _passes(xs, ys, [plan.is_working(int(k)) for k in seg], width / 2.0)
-        covered = _and(cover_union(strips), plan.field).area
-        label = name if part is None else f"{name} part {part}"
-        field_m2 = plan.field.area
-        rows.append(
-            (
-                label,
-                plan.pattern,
-                plan.headland_passes,
-                100.0 * covered / field_m2,
-                field_m2 - covered,
+    for width in (1.0, 1.5, 3.0, 12.0):
+        for name, part in FIELDS:
+            if name == "rect_20ha.geojson":
+                continue  # square corners only: nothing oblique to show
+            local = to_local(read_field(DATA / name), part)
+            plan = plan_field(local.polygon, PlanRequest(width), ROBUROC4)
+            covered = planned_cover(plan).area
+            label = name if part is None else f"{name} part {part}"
+            field_m2 = plan.field.area
+            rows.append(
+                (
+                    label,
+                    width,
+                    plan.pattern,
+                    plan.headland_passes,
+                    100.0 * covered / field_m2,
+                    field_m2 - covered,
+                )
             )
-        )
     print_table(
-        f"the plan's own coverage at {width} m (a perfectly tracking vehicle)",
-        ("field", "pattern", "passes", "coverage %", "skipped m²"),
+        "the plan's own coverage (a perfectly tracking vehicle)",
+        ("field", "width m", "pattern", "passes", "coverage %", "skipped m²"),
         rows,
     )
 

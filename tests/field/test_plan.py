@@ -132,8 +132,13 @@ def test_random_fields_plan_inside_with_drivable_turns(
     assert all(math.dist(a, b) >= 0.15 for a, b in itertools.pairwise(w))
     # The body's half width along the whole route stays inside the boundary.
     assert field.buffer(1e-6).contains(LineString(w).buffer(needs.body_half_width_m - 1e-3))
-    # Rows lie inside the worked area and are W apart across.
-    assert all(plan.inner.buffer(1e-6).contains(LineString(r)) for r in plan.rows)
+    # Rows work the area inside the headlands: each centre line lies within W/2 of it (a line
+    # that misses it by less still has its strip over it, along an edge nearly parallel to the
+    # rows) and its strip reaches into it.
+    for r in plan.rows:
+        line = LineString(r)
+        assert plan.inner.buffer(width / 2 + 1e-6).contains(line)
+        assert line.buffer(width / 2, cap_style="flat").intersection(plan.inner).area > 0.0
     if plan.tight_turns == 0:
         for i, kind in enumerate(plan.kinds):
             if kind == TURN:

@@ -59,19 +59,24 @@ def _areal(g: BaseGeometry) -> BaseGeometry:
     return shapely.MultiPolygon(polys) if polys else Polygon()
 
 
+# The snapped overlays leave the floating-point flags of GEOS's arithmetic set (a division by
+# zero on a degenerate edge, with a correct result), which numpy reports as warnings.
 def cover_union(geoms: Sequence[BaseGeometry]) -> BaseGeometry:
     """Union of coverage pieces, snapped to GRID_M (see there)."""
     if not len(geoms):
         return Polygon()
-    return _areal(shapely.union_all([_areal(g) for g in geoms], grid_size=GRID_M))
+    with np.errstate(all="ignore"):
+        return _areal(shapely.union_all([_areal(g) for g in geoms], grid_size=GRID_M))
 
 
 def _and(a: BaseGeometry, b: BaseGeometry) -> BaseGeometry:
-    return _areal(shapely.intersection(_areal(a), _areal(b), grid_size=GRID_M))
+    with np.errstate(all="ignore"):
+        return _areal(shapely.intersection(_areal(a), _areal(b), grid_size=GRID_M))
 
 
 def _minus(a: BaseGeometry, b: BaseGeometry) -> BaseGeometry:
-    return _areal(shapely.difference(_areal(a), _areal(b), grid_size=GRID_M))
+    with np.errstate(all="ignore"):
+        return _areal(shapely.difference(_areal(a), _areal(b), grid_size=GRID_M))
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,6 +172,15 @@ def plan_segments_per_point(
         ys.append(waypoints[-1][1])
         seg.append(max(n - 1, 0))
     return np.asarray(xs), np.asarray(ys), np.asarray(seg)
+
+
+def planned_cover(plan: FieldPlan) -> BaseGeometry:
+    """What the plan itself covers: its strips swept along its polyline, each sample on the
+    segment simulation.md's membership gives it (a vehicle leaves a segment its change distance
+    before a corner) — the ceiling a perfectly tracking vehicle reaches."""
+    xs, ys, seg = plan_segments_per_point(plan.waypoints)
+    strips = _passes(xs, ys, [plan.is_working(int(k)) for k in seg], plan.width_m / 2.0)
+    return _and(cover_union(strips), plan.field)
 
 
 def _passes(
@@ -343,6 +357,7 @@ __all__ = [
     "cover_union",
     "coverage",
     "plan_segments_per_point",
+    "planned_cover",
     "raster_area",
     "team_coverage",
 ]

@@ -3,8 +3,9 @@
 The construction, after Fields2Cover's stages (headlands → swaths at the best angle → route order
 → turns), with this project's vehicle and corner planner:
 1. Headland passes are rings inside the boundary: pass k's centre line is the boundary offset
-   inwards by d0 + k·W, where d0 = max(W/2, the body's sweep in a corner) keeps the first pass's
-   body inside the boundary (turns.py). Holes (obstacles) get their rings too.
+   inwards by d0 + k·W, where d0 = max(W/2, the body's half width + the tracking margin) puts
+   the implement's edge on the boundary; route corners where the body would sweep past the
+   boundary are moved in (clearance.py). Holes (obstacles) get their rings too.
 2. The area inside the headlands (the boundary offset by d0 + (N-1)·W + W/2) is cut by parallel
    lines W apart at the row angle; concave fields and holes split a line into several rows.
    Rows are grouped into cells: consecutive lines with the same number of overlapping pieces
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 
 from shapely.geometry import Polygon
 
+from altar.field.clearance import keep_corners_in
 from altar.field.headland import run_headlands
 from altar.field.order import parse_pattern, pattern_name, row_order
 from altar.field.rows import MIN_ROW_M, Row, auto_angle, cells, count_rows, math_dir, rows_rotated
@@ -42,7 +44,7 @@ from altar.field.space import (
     cell_transit,
     turn_inside,
 )
-from altar.field.turns import TurnNeeds, turn_needs
+from altar.field.turns import TRACKING_MARGIN_M, TurnNeeds, corner_sweeps, turn_needs
 from altar.planning.route import RouteParams
 from altar.vehicle.params import VehicleParams
 
@@ -113,7 +115,7 @@ def _plan_with(
     field: Polygon, req: PlanRequest, vehicle: VehicleParams, needs: TurnNeeds, passes: int
 ) -> tuple[FieldPlan | None, str]:
     w = req.width_m
-    d0 = max(w / 2.0, needs.corner_sweep_m)
+    d0 = first_pass_m(w, needs)
     depth = d0 + (passes - 1) * w + w / 2.0 if passes > 0 else d0 - w / 2.0
     inner = field.buffer(-depth, quad_segs=4) if depth > 0 else field
     if inner.is_empty or inner.area < w * MIN_ROW_M:
@@ -237,13 +239,16 @@ def _plan_with(
             f"{n_turn} turn(s) and {n_transit} transit(s) would take the body outside the "
             f"boundary with {passes} headland pass(es)"
         )
+    points, kinds = keep_corners_in(
+        b.points, b.kinds, field, corner_sweeps(vehicle), needs, vehicle.length_m / 2.0
+    )
     rows_out: list[tuple[XY, XY]] = []
     for cell in pieces:
         for r in cell:
             rows_out.append((world(r.x0, r.y), world(r.x1, r.y)))
     plan = FieldPlan(
-        waypoints=tuple(b.points),
-        kinds=tuple(b.kinds),
+        waypoints=tuple(points),
+        kinds=tuple(kinds),
         rows=tuple(rows_out),
         headlands=tuple(rings),
         field=field,
@@ -282,10 +287,16 @@ def stepped_turn(
     return [(x0, y0), (x1, y1 - side * step_m), (x1, y1)]
 
 
+def first_pass_m(width_m: float, needs: TurnNeeds) -> float:
+    """Distance of the first headland pass from the boundary: the implement's edge on it, but no
+    nearer than the body's half width and the tracking margin."""
+    return max(width_m / 2.0, needs.body_half_width_m + TRACKING_MARGIN_M)
+
+
 def min_headland_passes(req: PlanRequest, needs: TurnNeeds) -> int:
     """Fewest passes whose headland is deep enough for a square turn (overrun + body reach)."""
     w = req.width_m
-    d0 = max(w / 2.0, needs.corner_sweep_m)
+    d0 = first_pass_m(w, needs)
     depth_needed = needs.overrun_m + needs.body_reach_m
     return max(1, math.ceil((depth_needed - d0 - w / 2.0) / w - 1e-9) + 1)
 

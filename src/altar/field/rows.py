@@ -103,36 +103,51 @@ def rows_rotated(inner: Polygon, phi: float, width: float) -> tuple[list[list[Ro
         by_line[k].append(Row(k, float(ys[k]), min(ax, bx), max(ax, bx)))
     for k, r in enumerate(by_line):
         r.sort(key=lambda row: row.x0)
-        _strip_extents(rot, r, float(ys[k]), width)
+        _strip_extents(rot, r, k, float(ys[k]), width)
     return by_line, rot
 
 
-#: A strip's reach past its centre line's crossing is capped at this many widths (an edge nearly
-#: parallel to the rows would otherwise stretch a row along it).
-MAX_STRIP_REACH_W = 4.0
-
-
-def _strip_extents(rot: Polygon, rows: list[Row], y: float, width: float) -> None:
+def _strip_extents(rot: Polygon, rows: list[Row], index: int, y: float, width: float) -> None:
     """Set each row's ex0/ex1: the x range of the part of its W-wide strip inside the worked area
     that holds the row (so on an oblique edge the whole strip, not only its centre, is worked)."""
     for r in rows:
         r.ex0, r.ex1 = r.x0, r.x1
-    if not rows:
-        return
     half = width / 2.0 * 0.999
     xmin, _, xmax, _ = rot.bounds
     band = rot.intersection(box(xmin - 1.0, y - half, xmax + 1.0, y + half))
     parts = [g for g in getattr(band, "geoms", [band]) if isinstance(g, Polygon) and not g.is_empty]
-    cap = MAX_STRIP_REACH_W * width
+    reached = set()
     for r in rows:
         mid = Point((r.x0 + r.x1) / 2.0, y)
-        for g in parts:
+        for j, g in enumerate(parts):
             if g.distance(mid) < 1e-6:
                 gx0, _, gx1, _ = g.bounds
-                r.ex0 = max(min(r.x0, gx0), r.x0 - cap)
-                r.ex1 = min(max(r.x1, gx1), r.x1 + cap)
+                # As far as the strip works the area: along an edge at a few degrees to the
+                # rows that is far (an old cap of 4 W left a wedge up to W wide along it).
+                r.ex0 = min(r.x0, gx0)
+                r.ex1 = max(r.x1, gx1)
+                reached.add(j)
                 break
+    rows += _edge_rows(parts, reached, index, y, width)
+    rows.sort(key=lambda row: row.ex0)
     _merge_meeting(rows)
+
+
+def _edge_rows(
+    parts: list[Polygon], reached: set[int], index: int, y: float, width: float
+) -> list[Row]:
+    """Rows for the parts of a line's strip that no row of the line reaches: where an edge of the
+    worked area runs nearly along the rows, a line may miss the area by less than W/2 (its centre
+    in the innermost headland pass, its strip over unworked ground between that pass and the next
+    row: up to W wide along the whole edge). Such a part is worked by the line, between the x
+    where its strip first and last touches the area, when it holds at least a MIN_ROW_M row's
+    worth of strip."""
+    out = []
+    for j, g in enumerate(parts):
+        gx0, _, gx1, _ = g.bounds
+        if j not in reached and gx1 - gx0 >= MIN_ROW_M and g.area >= width * MIN_ROW_M:
+            out.append(Row(index, y, gx0, gx1, gx0, gx1))
+    return out
 
 
 def _merge_meeting(rows: list[Row]) -> None:

@@ -21,6 +21,8 @@ from altar.planning.route import RouteParams
 from altar.planning.segments import change_segment_distance
 from altar.vehicle.params import VehicleParams
 
+XY = tuple[float, float]
+
 #: The yaw-rate scale the default law plans with before it has learnt the skid (its floor).
 PLAN_YAW_SCALE = 0.6
 
@@ -65,23 +67,85 @@ def _corner_ok(leg_m: float, limits: CornerLimits, yaw_scale: float) -> float | 
 TRACKING_MARGIN_M = 0.055
 
 
-def corner_sweep(vehicle: VehicleParams, limits: CornerLimits, yaw_scale: float) -> float:
-    """Largest excursion of the body's corners beyond the lines of a 90° left corner at (L, 0)
-    from +x onto +y: past x = L (the exit line) or below y = 0 (the entry line)."""
-    leg = 30.0
-    rp = RouteParams()
-    x1 = change_segment_distance(math.pi / 2, leg, rp.turn_radius_m, rp.min_change_distance_m)
-    c = plan_corner((0.0, 0.0), (leg, 0.0), (leg, leg), x1, yaw_scale, 1.0, limits, leg / 2)
-    if c is None:
-        return vehicle.width_m / 2.0
+def _body_points(vehicle: VehicleParams, x: float, y: float, h: float) -> list[XY]:
+    """The body's corners and points along its sides (a side may pass over a reflex corner's
+    vertex with both its ends clear)."""
     hl, hw = vehicle.length_m / 2.0, vehicle.width_m / 2.0
-    worst = hw
+    ch, sh = math.cos(h), math.sin(h)
+    out = []
+    for i in range(_SIDE_SAMPLES + 1):
+        f = -1.0 + 2.0 * i / _SIDE_SAMPLES
+        for a, b in ((hl, f * hw), (-hl, f * hw), (f * hl, hw), (f * hl, -hw)):
+            out.append((x + ch * a - sh * b, y + sh * a + ch * b))
+    return out
+
+
+_SIDE_SAMPLES = 6
+
+
+def _excursions(
+    vehicle: VehicleParams, limits: CornerLimits, yaw_scale: float, turn_deg: float
+) -> tuple[float, float, float]:
+    """(outer, inner, tangent) of a left corner of turn_deg at (L, 0) from +x, as planned:
+    outer, how far the body reaches right of the entry or the exit line (towards the boundary
+    at a convex corner of the field); inner, how far left of both lines at once (past a reflex
+    corner's vertex lying that far from both); the corner's tangent length (m)."""
+    hw = vehicle.width_m / 2.0
+    if turn_deg <= 0.5:
+        return hw, hw, 0.0
+    leg = 30.0
+    th = math.radians(turn_deg)
+    rp = RouteParams()
+    x1 = change_segment_distance(math.pi - th, leg, rp.turn_radius_m, rp.min_change_distance_m)
+    exit_pt = (leg + leg * math.cos(th), leg * math.sin(th))
+    c = plan_corner((0.0, 0.0), (leg, 0.0), exit_pt, x1, yaw_scale, 1.0, limits, leg / 2)
+    if c is None:
+        return hw, hw, 0.0
+    nx, ny = math.sin(th), -math.cos(th)  # the exit line's right-hand normal
+    outer = inner = hw
     for x, y, h in zip(c.xs, c.ys, c.headings, strict=True):
-        ch, sh = math.cos(h), math.sin(h)
-        for a, b in ((hl, hw), (hl, -hw), (-hl, hw), (-hl, -hw)):
-            px, py = x + ch * a - sh * b, y + sh * a + ch * b
-            worst = max(worst, px - leg, -py)
-    return worst
+        for px, py in _body_points(vehicle, x, y, h):
+            right_exit = (px - leg) * nx + py * ny
+            outer = max(outer, -py, right_exit)
+            inner = max(inner, min(py, -right_exit))
+    return outer, inner, c.tangent_m
+
+
+def corner_sweep(vehicle: VehicleParams, limits: CornerLimits, yaw_scale: float) -> float:
+    """Largest excursion of the body beyond the lines of a 90° left corner at (L, 0) from +x onto
+    +y: past x = L (the exit line) or below y = 0 (the entry line)."""
+    return _excursions(vehicle, limits, yaw_scale, 90.0)[0]
+
+
+#: Turn angles (degrees) at which the body's reach round a corner is tabulated.
+SWEEP_ANGLES_DEG = (0.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 135.0, 150.0)
+
+
+@dataclass(frozen=True, slots=True)
+class CornerSweeps:
+    """How far the body reaches from a corner's lines as the default law drives it (either side,
+    at either yaw scale it plans with), and how far along the lines the turn takes, by angle."""
+
+    angles_deg: tuple[float, ...]
+    reach_m: tuple[float, ...]
+    tangent_m: tuple[float, ...]
+
+    def reach_at(self, turn_rad: float) -> float:
+        return float(np.interp(abs(math.degrees(turn_rad)), self.angles_deg, self.reach_m))
+
+    def tangent_at(self, turn_rad: float) -> float:
+        return float(np.interp(abs(math.degrees(turn_rad)), self.angles_deg, self.tangent_m))
+
+
+@functools.cache
+def corner_sweeps(vehicle: VehicleParams, limits: CornerLimits | None = None) -> CornerSweeps:
+    lim = limits if limits is not None else CornerLimits()
+    reach, tangent = [], []
+    for deg in SWEEP_ANGLES_DEG:
+        got = [_excursions(vehicle, lim, ys, deg) for ys in (1.0, PLAN_YAW_SCALE)]
+        reach.append(max(max(o, i) for o, i, _ in got))
+        tangent.append(max(t for _, _, t in got))
+    return CornerSweeps(SWEEP_ANGLES_DEG, tuple(reach), tuple(tangent))
 
 
 @functools.cache

@@ -1,0 +1,283 @@
+"""Corners moved in from the boundary so the body's sweep stays inside it.
+
+The first headland pass runs where the implement's edge meets the boundary (W/2 from it, or the
+body's half width plus the tracking margin, whichever is more), so no sliver along the boundary
+goes unworked. But in a corner the body reaches further than on a straight: its outer front
+corner swings out past the exit line, its rear past the entry line, its inner side past a reflex
+corner's vertex (0.57 m from the lines at 90° for the RobuROC4, `turns.corner_sweeps`). So each
+headland corner (and each corner where a transit meets a headland pass) whose neighbourhood lies
+nearer the boundary than that reach plus the tracking margin is moved away from the boundary by
+the difference: both legs' lines move by it (the corner goes to where the moved lines meet) over
+the length the turn takes, then ramp back to where they were over RAMP_M, corners of a few
+degrees. A leg too short for its ramp moves whole, its far end sliding along the leg after it.
+The unworked ground this leaves is a wedge a decimetre wide at each such corner instead of a
+sliver round the whole field. A move that would leave a corner near it undrivable is not made.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.ops import nearest_points
+
+from altar.field.space import HEADLAND, MIN_WAYPOINT_GAP_M, TRANSIT, misfits
+from altar.field.turns import TRACKING_MARGIN_M, CornerSweeps, TurnNeeds, corner_room_m
+
+XY = tuple[float, float]
+
+#: Kinds of legs whose corners may move: a headland pass's, and where a transit meets one.
+MOVABLE = (HEADLAND, TRANSIT)
+#: Length (m) over which a moved leg returns to its line.
+RAMP_M = 2.0
+#: Corners turning less than this (rad) are left alone: the body sweeps hardly more than on a
+#: straight, and the ramps themselves are such corners.
+MIN_TURN_RAD = math.radians(4.0)
+#: A deficit below this (m) is not worth a move.
+MIN_SHIFT_M = 0.005
+#: Moves carry this much more than the deficit (m): the ramps tilt the legs a little.
+SHIFT_SLACK_M = 0.01
+#: A leg whose nearest boundary point lies this close to its own line (as a fraction of the
+#: distance) has the boundary ahead of it, not beside it: it is not moved sideways.
+BESIDE_MIN = 0.3
+
+
+@dataclass(frozen=True, slots=True)
+class Move:
+    """A route point's displacement (m) and the length (m) of leg either side that moves with it
+    before ramping back."""
+
+    dx: float
+    dy: float
+    hold_m: float
+
+
+NONE = Move(0.0, 0.0, 0.0)
+
+
+def _movable(before: str, after: str) -> bool:
+    return before in MOVABLE and after in MOVABLE and HEADLAND in (before, after)
+
+
+def _turn(a: XY, b: XY, c: XY) -> float:
+    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+    return math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+
+
+def _along(a: XY, b: XY, s: float) -> XY:
+    d = math.dist(a, b)
+    f = s / d if d > 0 else 0.0
+    return (a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f)
+
+
+def _unit(a: XY, b: XY) -> XY:
+    d = math.dist(a, b)
+    return ((b[0] - a[0]) / d, (b[1] - a[1]) / d)
+
+
+def _away_normal(p0: XY, p1: XY, edge: BaseGeometry) -> XY | None:
+    """The unit normal of the piece p0–p1 pointing away from the boundary point nearest its
+    middle, or None when that point lies ahead of the piece rather than beside it (judged at the
+    middle: at the corner itself the nearest point may lie on the other leg's side)."""
+    mid = Point((p0[0] + p1[0]) / 2.0, (p0[1] + p1[1]) / 2.0)
+    _, on_edge = nearest_points(mid, edge)
+    tx, ty = _unit(p0, p1)
+    rx, ry = on_edge.x - mid.x, on_edge.y - mid.y
+    dist = math.hypot(rx, ry)
+    if dist < 1e-9:
+        return None
+    side = tx * ry - ty * rx  # > 0: the boundary is left of the piece
+    if abs(side) < BESIDE_MIN * dist:
+        return None
+    return (ty, -tx) if side > 0 else (-ty, tx)
+
+
+def _hold_m(sweeps: CornerSweeps, needs: TurnNeeds, turn: float, hold_extra_m: float) -> float:
+    """Leg length that moves with a corner: what the turn takes plus the body's half length, and
+    at least the room the corner planner needs (the moved corner's legs end where the ramps
+    begin)."""
+    room = 2.0 * corner_room_m(needs, abs(turn) + math.radians(10.0))
+    return max(sweeps.tangent_at(turn) + hold_extra_m, room)
+
+
+def corner_moves(
+    points: Sequence[XY],
+    kinds: Sequence[str],
+    field: Polygon,
+    sweeps: CornerSweeps,
+    needs: TurnNeeds,
+    hold_extra_m: float,
+) -> list[Move]:
+    """Per route point, how it moves (NONE for most); see the module's doc."""
+    edge = field.boundary
+    moves = [NONE for _ in points]
+    n = len(points)
+    for i in range(1, n - 1):
+        if not _movable(kinds[i - 1], kinds[i]):
+            continue
+        a, v, c = points[i - 1], points[i], points[i + 1]
+        if math.dist(a, v) < 1e-9 or math.dist(v, c) < 1e-9:
+            continue
+        turn = _turn(a, v, c)
+        if abs(turn) < MIN_TURN_RAD:
+            continue
+        hold = _hold_m(sweeps, needs, turn, hold_extra_m)
+        p_in = _along(v, a, min(hold, math.dist(a, v)))
+        p_out = _along(v, c, min(hold, math.dist(v, c)))
+        deficit = (
+            sweeps.reach_at(turn) + TRACKING_MARGIN_M - LineString([p_in, v, p_out]).distance(edge)
+        )
+        if deficit < MIN_SHIFT_M:
+            continue
+        shift = deficit + SHIFT_SLACK_M
+        n1, n2 = _away_normal(p_in, v, edge), _away_normal(v, p_out, edge)
+        if n1 is not None and n2 is not None:
+            k = 1.0 + n1[0] * n2[0] + n1[1] * n2[1]
+            if k < 0.3:  # nearly a reversal: the lines' meeting point runs off
+                continue
+            d = ((n1[0] + n2[0]) * shift / k, (n1[1] + n2[1]) * shift / k)
+        elif n1 is not None or n2 is not None:
+            nn = n1 if n1 is not None else n2
+            assert nn is not None
+            d = (nn[0] * shift, nn[1] * shift)
+        else:
+            continue
+        moves[i] = Move(d[0], d[1], hold)
+    return moves
+
+
+def _short_legs(points: Sequence[XY], kinds: Sequence[str], moves: list[Move]) -> list[Move]:
+    """A moved corner's leg too short to hold and ramp moves whole: its far end slides along its
+    other leg until this leg's line has moved as far as the corner's. The far end's own move is
+    replaced when it is where a transit meets the pass (the transit's line may slide; a ring's
+    seam ends a leg after its first corner again)."""
+    out = list(moves)
+    for i, m in enumerate(moves):
+        if m.hold_m == 0.0:
+            continue
+        for j, k in ((i - 1, i - 2), (i + 1, i + 2)):
+            if not (0 <= k < len(points)) or (out[j].hold_m == 0.0 and out[j] is not NONE):
+                continue
+            junction = TRANSIT in (kinds[min(j, k)], kinds[min(i, j)])
+            if moves[j] is not NONE and not junction:
+                continue
+            if math.dist(points[i], points[j]) >= m.hold_m + RAMP_M:
+                continue
+            tx, ty = _unit(points[i], points[j])
+            nx, ny = -ty, tx  # the short leg's normal; its move across the leg is m·n
+            across = m.dx * nx + m.dy * ny
+            ox, oy = _unit(points[j], points[k])
+            dot = ox * nx + oy * ny
+            if abs(dot) < 0.3:
+                continue
+            s = across / dot
+            out[j] = Move(ox * s, oy * s, 0.0)
+    return out
+
+
+def _weight(s: float, hold: float) -> float:
+    if s <= hold:
+        return 1.0
+    return max(0.0, 1.0 - (s - hold) / RAMP_M)
+
+
+def _leg(a: XY, b: XY, ma: Move, mb: Move) -> list[XY]:
+    """Interior points of leg a→b: each moved end's move holds over its hold length, then ramps
+    to nothing over RAMP_M; where the two meet on a short leg the larger wins."""
+    length = math.dist(a, b)
+    marks: set[float] = set()
+    if ma is not NONE and ma.hold_m > 0.0:
+        marks |= {ma.hold_m, ma.hold_m + RAMP_M}
+    if mb is not NONE and mb.hold_m > 0.0:
+        marks |= {length - mb.hold_m, length - mb.hold_m - RAMP_M}
+    out = []
+    for s in sorted(x for x in marks if 0.0 < x < length):
+        wa = _weight(s, ma.hold_m) if ma.hold_m > 0.0 else 0.0
+        wb = _weight(length - s, mb.hold_m) if mb.hold_m > 0.0 else 0.0
+        ea = wa * math.hypot(ma.dx, ma.dy)
+        eb = wb * math.hypot(mb.dx, mb.dy)
+        p = _along(a, b, s)
+        if ea >= eb:
+            out.append((p[0] + wa * ma.dx, p[1] + wa * ma.dy))
+        else:
+            out.append((p[0] + wb * mb.dx, p[1] + wb * mb.dy))
+    return out
+
+
+def _moved(p: XY, m: Move) -> XY:
+    return (p[0] + m.dx, p[1] + m.dy)
+
+
+def _polyline(points: Sequence[XY], moves: Sequence[Move]) -> tuple[list[XY], list[int]]:
+    """The points moved, with each leg's ramp points; and per output point the leg it lies on."""
+    out = [_moved(points[0], moves[0])]
+    legs: list[int] = []
+    for j in range(len(points) - 1):
+        end = _moved(points[j + 1], moves[j + 1])
+        for q in _leg(points[j], points[j + 1], moves[j], moves[j + 1]):
+            # No waypoint nearer its neighbours than the route allows.
+            if min(math.dist(q, out[-1]), math.dist(q, end)) >= MIN_WAYPOINT_GAP_M:
+                out.append(q)
+                legs.append(j)
+        if math.dist(end, out[-1]) > 1e-3:
+            out.append(end)
+            legs.append(j)
+    return out, legs
+
+
+def keep_corners_in(
+    points: Sequence[XY],
+    kinds: Sequence[str],
+    field: Polygon,
+    sweeps: CornerSweeps,
+    needs: TurnNeeds,
+    hold_extra_m: float,
+) -> tuple[list[XY], list[str]]:
+    """The route with every headland corner too near the boundary moved in (see the module's
+    doc); kinds per segment, each inserted point's leg keeping its kind."""
+    proposed = _short_legs(
+        points, kinds, corner_moves(points, kinds, field, sweeps, needs, hold_extra_m)
+    )
+    moves = [NONE for _ in points]
+    for i, m in enumerate(proposed):
+        if m is NONE or m.hold_m == 0.0:
+            continue
+        lo, hi = max(0, i - 3), min(len(points), i + 4)
+        local = [NONE] * (hi - lo)
+        for j in range(lo, hi):
+            if j == i or (abs(j - i) == 1 and proposed[j].hold_m == 0.0):
+                local[j - lo] = proposed[j]
+        moved, _ = _polyline(points[lo:hi], local)
+        if misfits(needs, moved) <= misfits(needs, list(points[lo:hi])) and _inside(field, moved):
+            for j in range(lo, hi):
+                if local[j - lo] is not NONE:
+                    moves[j] = local[j - lo]
+    if all(m is NONE for m in moves):
+        return list(points), list(kinds)
+    pts, legs = _polyline(points, moves)
+    return _drop_collinear(pts, [kinds[j] for j in legs])
+
+
+def _inside(field: Polygon, pts: list[XY]) -> bool:
+    return all(field.contains(Point(p)) for p in pts)
+
+
+def _drop_collinear(pts: list[XY], kinds: list[str]) -> tuple[list[XY], list[str]]:
+    """Points where the path goes straight on, between legs of one kind, are dropped."""
+    out_p, out_k = [pts[0]], []
+    for i in range(1, len(pts) - 1):
+        if kinds[i - 1] == kinds[i] and abs(_turn(out_p[-1], pts[i], pts[i + 1])) < 1e-4:
+            continue
+        out_p.append(pts[i])
+        out_k.append(kinds[i - 1])
+    if len(pts) > 1:
+        out_p.append(pts[-1])
+        out_k.append(kinds[-1])
+    return out_p, out_k
+
+
+__all__ = ["RAMP_M", "Move", "corner_moves", "keep_corners_in"]
