@@ -135,3 +135,24 @@ def test_first_pass_puts_the_implement_edge_on_the_boundary_and_corners_clear_it
     # The body on a straight keeps the tracking margin.
     assert 0.5 - needs.body_half_width_m >= TRACKING_MARGIN_M - 1e-9
     assert planned_cover(plan).area / field.area >= 0.998
+
+
+@given(st.floats(0.3, 2.19), st.booleans(), st.booleans())
+@settings(max_examples=30, deadline=None, derandomize=True)
+def test_omega_turns_between_close_rows_have_drivable_corners(
+    gap: float, fwd: bool, up: bool
+) -> None:
+    # Rows closer than min_leg (2.2 m) had a square turn with no corner the law could plan; it
+    # looped there and, near the boundary, swung the body out.
+    from altar.field.plan import omega_turn
+    from altar.field.space import misfits
+
+    needs = turn_needs(ROBUROC4)
+    y1 = gap if up else -gap
+    out = 1.0 if fwd else -1.0
+    pts = omega_turn(50.0 * out, 0.0, y1, fwd, needs)
+    route = [(0.0, 0.0), *pts, (0.0, y1)]
+    assert misfits(needs, route) == 0
+    # Out of the row away from the next one, then across both ends, then back into the row.
+    assert (pts[1][1] - pts[0][1]) * y1 < 0 < (pts[2][1] - pts[1][1]) * y1
+    assert all((p[0] - 50.0 * out) * out >= 0.0 for p in pts)

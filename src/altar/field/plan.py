@@ -44,8 +44,15 @@ from altar.field.space import (
     cell_transit,
     turn_inside,
 )
-from altar.field.turns import TRACKING_MARGIN_M, TurnNeeds, corner_sweeps, turn_needs
+from altar.field.turns import (
+    TRACKING_MARGIN_M,
+    TurnNeeds,
+    corner_room_m,
+    corner_sweeps,
+    turn_needs,
+)
 from altar.planning.route import RouteParams
+from altar.planning.segments import change_segment_distance
 from altar.vehicle.params import VehicleParams
 
 MAX_HEADLAND_PASSES = 12
@@ -217,10 +224,24 @@ def _plan_with(
                     step = stepped_turn(ends, prev.y, r.y, fwd, needs.min_leg_m)
                     stepped = [world(x, y) for x, y in step]
                     legs = stepped if len(stepped) == 3 and turn_inside(space, stepped) else direct
+                if abs(r.y - prev.y) < needs.min_leg_m - 1e-6:
+                    # Rows closer than the corner planner's least leg (a cell too narrow for
+                    # the pattern's stride): a square turn has no drivable corner and the law
+                    # loops there, which near the boundary swings the body out of the field.
+                    # Where the headland is too shallow for it (beside a hole), the omega starts
+                    # up to OMEGA_PULL_BACK_M before the row ends: a metre of two rows unworked
+                    # rather than a loop into the hole.
+                    x_end = xe - e if fwd else xe + e
+                    for back in OMEGA_PULL_BACK_M:
+                        at = x_end - back if fwd else x_end + back
+                        omega = [world(x, y) for x, y in omega_turn(at, prev.y, r.y, fwd, needs)]
+                        if turn_inside(space, omega):
+                            legs = omega
+                            break
+                    else:
+                        tight += 1
                 if not turn_inside(space, legs):
                     problems.append("turn")
-                if abs(r.y - prev.y) < needs.min_leg_m - 1e-6:
-                    tight += 1
                 b.to(legs[0], ROW)
                 for p in legs[1:]:
                     b.to(p, TURN)
@@ -291,6 +312,35 @@ def first_pass_m(width_m: float, needs: TurnNeeds) -> float:
     """Distance of the first headland pass from the boundary: the implement's edge on it, but no
     nearer than the body's half width and the tracking margin."""
     return max(width_m / 2.0, needs.body_half_width_m + TRACKING_MARGIN_M)
+
+
+#: The omega turn's first and last legs leave the rows at this angle (degrees): about the least
+#: depth into the headland for a RobuROC4 (20°: 3.0 m beyond the row ends, 1.1 m to the side).
+OMEGA_ANGLE_DEG = 20.0
+#: How far before the rows' ends an omega turn may start where the headland is shallow (m).
+OMEGA_PULL_BACK_M = (0.0, 0.5, 1.0, 1.5, 2.0)
+
+
+def omega_turn(x_end: float, y0: float, y1: float, fwd: bool, needs: TurnNeeds) -> list[XY]:
+    """A turn between rows too close for a square one (in the rows' frame: rows along x at y0
+    then y1, worked up to x = x_end; the first row runs +x when `fwd`): out of the row turning
+    away from the next one by OMEGA_ANGLE_DEG, across both rows' ends, and back in the same way.
+    Every leg is long enough for the corner planner at its corners (turns of 90° + the angle at
+    the middle, of the angle at the rows), so r.3 holds without a loop. The gentle corner at the
+    row needs only its own change distance past the worked area, not a square corner's."""
+    a = math.radians(OMEGA_ANGLE_DEG)
+    rp = RouteParams()
+    overrun = (
+        change_segment_distance(math.pi - a, 1e9, rp.turn_radius_m, rp.min_change_distance_m) + 0.05
+    )
+    out = 1.0 if fwd else -1.0
+    xe = x_end + out * overrun
+    room = corner_room_m(needs, math.pi / 2.0 + a)
+    leg = 2.0 * room
+    side = 1.0 if y1 > y0 else -1.0
+    q = max(leg * math.sin(a), (leg - abs(y1 - y0)) / 2.0)  # the middle leg is long enough too
+    p = q / math.tan(a)
+    return [(xe, y0), (xe + out * p, y0 - side * q), (xe + out * p, y1 + side * q), (xe, y1)]
 
 
 def min_headland_passes(req: PlanRequest, needs: TurnNeeds) -> int:
