@@ -20,7 +20,7 @@ from altar.field.space import (
     TransitSpace,
     misfits,
 )
-from altar.field.turns import TurnNeeds, corner_room_array, corner_room_m
+from altar.field.turns import TRACKING_MARGIN_M, TurnNeeds, corner_room_array, corner_room_m
 
 #: Headland rings drop vertices while the ring moves less than this (m): a boundary's many small
 #: vertices make many short legs with corners the law cannot plan. Well within the corner
@@ -63,7 +63,11 @@ def mitre_short_legs(ring: LineString, keep: Polygon, needs: TurnNeeds) -> LineS
             if leg >= needs.min_leg_m or misfits(needs, [a, b, c, d]) == 0:
                 continue
             m = _intersect(a, b, c, d)
-            if m is None or math.dist(m, b) > needs.min_leg_m or not keep.contains(Point(m)):
+            if m is None or math.dist(m, b) > needs.min_leg_m:
+                continue
+            # The legs to the mitre point too: beside a bend of the boundary they cut nearer it
+            # than the point itself.
+            if not keep.contains(LineString([a, m, d])):
                 continue
             pts[i] = m
             del pts[(i + 1) % n]
@@ -450,14 +454,20 @@ def run_headlands(
     rings: list[tuple[XY, ...]] = []
     todo: list[LineString] = []
     for kpass in range(passes - 1, -1, -1):
-        q = field.buffer(-(d0 + kpass * w), quad_segs=2)
+        offset = d0 + kpass * w
+        q = field.buffer(-offset, quad_segs=2)
+        # Neither the simplified ring nor a mitre point or a tip cut comes nearer the boundary
+        # than the body's half width and the tracking margin (the first pass may run at just
+        # that, where the implement's edge meets the boundary).
+        clear = needs.body_half_width_m + TRACKING_MARGIN_M
+        tolerance = min(RING_SIMPLIFY_M, max(offset - clear, 0.0))
+        keep = field.buffer(-max(offset - MITRE_SLACK_M, clear), quad_segs=2)
         for g in getattr(q, "geoms", [q]):
             if isinstance(g, Polygon) and not g.is_empty:
                 for r in [g.exterior, *g.interiors]:
-                    simple = LineString(r.coords).simplify(RING_SIMPLIFY_M)
+                    simple = LineString(r.coords).simplify(tolerance)
                     ok = isinstance(simple, LineString) and len(simple.coords) >= 4
                     ring = simple if isinstance(simple, LineString) and ok else LineString(r.coords)
-                    keep = field.buffer(-(d0 + kpass * w) + MITRE_SLACK_M, quad_segs=2)
                     todo.append(cut_tips(mitre_short_legs(ring, keep, needs), keep, needs))
     last: tuple[LineString, XY, bool, int] | None = None  # the ring just run, for extending
 
