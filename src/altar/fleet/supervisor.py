@@ -50,6 +50,8 @@ SHARP_CORNER_REACH_M = 4.5
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
 KEEP_OUT_SIDES = 16
+#: Parking spots tried, best first, for one whose way there no robot that will not move blocks.
+PARK_TRIES = 5
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
 #: where transits may go (they keep 0.1 m beyond the keep-out).
 CUT_EXTRA_M = 0.3
@@ -70,9 +72,12 @@ class FleetParams:
     stall_s: float = 20.0
     #: Below this speed a robot counts as standing (m/s).
     standing_mps: float = 0.05
+    #: A robot down this long stands for good, whatever speed it reports (s): an estimate's
+    #: speed may never fall below standing_mps, and a lost link is taken to coast 6 s.
+    settle_s: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("min_separation_m", "lookahead_m", "piece_m", "stall_s"):
+        for name in ("min_separation_m", "lookahead_m", "piece_m", "stall_s", "settle_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -116,6 +121,10 @@ class _Robot:
     pos: XY = (0.0, 0.0)
     v: float = 0.0
     down: bool = False
+    #: When it was first reported down (s).
+    down_since: float | None = None
+    #: Down and come to a standstill: its spot is final and its work has been reassigned.
+    settled: bool = False
     started: bool = False
     #: Task ids in path order with the index of their first and last path point.
     spans: list[tuple[Task, int, int]] = field(default_factory=list)
@@ -267,16 +276,17 @@ class Supervisor:
             for t in blocks[i]:
                 self._append_task(robots[j], t)
 
-    def _append_task(self, r: _Robot, task: Task) -> None:
+    def _append_task(self, r: _Robot, task: Task, as_given: bool = False) -> None:
         """Append a task to a robot's path: by the plan's own lead-in when the robot comes
-        straight from the task before it in the plan, else by a transit."""
+        straight from the task before it in the plan, else by a transit (`as_given`: a row is
+        worked the way it is given)."""
         p = r.path
         prm = self.params
         prev = r.spans[-1][0] if r.spans else None
         straight = prev is not None and _follows(prev, task, p.end)
-        if task.kind == ROW_TASK and not straight:
+        if task.kind == ROW_TASK and not straight and not as_given:
             task = self._oriented(task, p.end)
-        lane = (task.lane_m, *task.along_m) if task.kind != ARC_TASK else None
+        lane = (task.lane_m, *self._along(task)) if task.kind != ARC_TASK else None
         phase = 0 if task.kind == ARC_TASK else 1
         start = task.points[0]
         if straight:
@@ -284,10 +294,14 @@ class Supervisor:
             if task.lead:
                 for q, k in zip((*task.lead[1:], start), task.lead_kinds, strict=True):
                     p.add(q, k, None, -1, phase)
-        elif math.dist(p.end, start) <= 2.0 * self.needs.min_leg_m:
+        elif math.dist(p.end, start) <= 2.0 * self.needs.min_leg_m and self._space.clear(
+            p.end, start
+        ):
             # Close by (the convoy's approach ends where the row's line meets the innermost
             # pass): one corner onto the row. On the row's own line, the row starts right there
-            # (a waypoint a few decimetres on would leave the corner no room).
+            # (a waypoint a few decimetres on would leave the corner no room). Not through the
+            # keep-out round a robot that will not move: between two pieces cut round it, such a
+            # corner came 3.4 m from it (a stall on the strip); a transit goes round instead.
             if not _on_line(p.end, task.points[0], task.points[1]):
                 p.add(start, TRANSIT, None, -1, phase)
         elif math.dist(p.end, start) > 1e-6:
@@ -299,6 +313,15 @@ class Supervisor:
         for q, k in zip(task.points[1:], task.kinds, strict=True):
             p.add_densified(q, k, lane, task.id, prm.piece_m, prm.hold_clear_m, phase)
         r.spans.append((task, i0, len(p.points) - 1))
+
+    def _along(self, task: Task) -> tuple[float, float]:
+        """A row task's extent along the rows (m): a piece of a row cut round a robot that will
+        not move claims its own extent, not the whole row's. With the whole row's, a robot
+        standing at the end of a 2 m piece held the row's other piece, 70 m away, from another
+        robot (a stall on the strip at 120 s)."""
+        c, s = math.cos(self.work.row_dir_rad), math.sin(self.work.row_dir_rad)
+        xs = [c * q[0] + s * q[1] for q in task.points]
+        return min(xs), max(xs)
 
     def _oriented(self, task: Task, here: XY) -> Task:
         """A row reached by a transit may be worked either way: towards a robot that will not
@@ -322,7 +345,53 @@ class Supervisor:
         a0, a1 = task.points[0], task.points[1]
         d = math.dist(a0, a1)
         into = ((a1[0] - a0[0]) / d, (a1[1] - a0[1]) / d) if d > 0 else (1.0, 0.0)
-        return cell_transit(self._space, b, a0, into, self.needs)
+        out = self._escape(b.points)
+        if out is not None:
+            b.points = [b.points[-1], out]
+        pts = cell_transit(self._space, b, a0, into, self.needs)
+        return pts if out is None else [out, *pts]
+
+    def _escape(self, way: Sequence[XY]) -> XY | None:
+        """A first leg out of the keep-out round a robot that will not move, for a transit from
+        `way[-1]` (None: it is not inside one). A robot may be held just outside the clearance
+        of a robot that then stopped for good, inside the keep-out a transit must keep (the
+        clearance + 0.1 m): the path finder found no way out of it and gave the straight line,
+        which the stopped robot blocked for good (the strip's stall at 60 s). The leg keeps the
+        clearance from every such robot, ends in the transit space, and its corner where the
+        robot stands is drivable (the smallest turn, then the shortest leg)."""
+        here = way[-1]
+        spots = list(self._obstacles.values())
+        ring = (self._keep_out_m + 0.1) / math.cos(math.pi / KEEP_OUT_SIDES) + 0.01
+        if not any(math.dist(here, q) < ring for q in spots):
+            return None
+        if self._space.safe.contains(Point(here)):
+            return None
+        prev = way[-2] if len(way) >= 2 else None
+        h0 = 0.0 if prev is None else math.atan2(here[1] - prev[1], here[0] - prev[0])
+        leg0 = math.inf if prev is None else math.dist(prev, here)
+        best: tuple[float, float, XY] | None = None
+        for k in range(-12, 13):
+            turn = math.radians(15.0 * k)
+            for f in (1.0, 1.5, 2.0, 3.0):
+                length = f * self.needs.min_leg_m
+                q = (
+                    here[0] + length * math.cos(h0 + turn),
+                    here[1] + length * math.sin(h0 + turn),
+                )
+                key = (abs(turn), length, q)
+                if best is not None and key[:2] >= best[:2]:
+                    continue
+                room = 0.5 * min(leg0, length) + 0.02
+                if prev is not None and not corner_fits(self.needs, abs(turn), room):
+                    continue
+                if any(_seg_dist(here, q, c) < self._keep_out_m for c in spots):
+                    continue
+                if not self._space.safe.contains(Point(q)):
+                    continue
+                if not self.plan.field.contains(LineString([here, q])):
+                    continue
+                best = key
+        return None if best is None else best[2]
 
     # --- the step -------------------------------------------------------------------------
     def abort(self) -> None:
@@ -343,7 +412,6 @@ class Supervisor:
         out: list[Command] = []
         if self.aborted:
             return [Command(n, abort=True) for n, r in self.robots.items() if not r.down]
-        newly_down = []
         for name, r in self.robots.items():
             st = states.get(name)
             if st is None:
@@ -352,13 +420,18 @@ class Supervisor:
             r.v = st.v_mps
             if st.down and not r.down:
                 r.down = True
-                newly_down.append(r)
-            if not r.down:
+                r.down_since = t_s
+            if not r.settled:
                 # Over everything granted: a robot cannot be beyond its grant.
                 r.seg, r.s = r.path.project(r.pos, r.seg, max(r.sent - 2, r.seg))
                 r.s = min(r.s, r.grant_end_s)
-        for r in newly_down:
-            self._reassign(r)
+        for r in self.robots.values():
+            if r.down and not r.settled and _settled(r, t_s, self.params):
+                # Only once it stands: a robot stopped by a failsafe brakes on along its path
+                # (its claim holds it meanwhile), and work cut round where it was reported down
+                # came within the clearance of where it stood (the Iowa part-1 stall).
+                r.settled = True
+                self._reassign(r)
         for r in self.robots.values():
             if r.done and not r.parked:
                 self._park(r)
@@ -379,7 +452,8 @@ class Supervisor:
         `hold`: the claim is held (not a grant being tried): its discs are recorded in
         `r.disc_corners`."""
         p = r.path
-        coasting = r.down and abs(r.v) >= self.params.standing_mps
+        # Down but not yet standing for good: it still brakes along its path.
+        coasting = r.down and not r.settled
         if r.sent == 0 or (r.down and not coasting) or r.done:
             # Standing for good, or with nothing more to drive: only its spot (no rows: a robot
             # parked at a row's end does not hold the rows beside it).
@@ -478,7 +552,7 @@ class Supervisor:
                     permanent = {
                         b
                         for b in blockers
-                        if self.robots[b].down
+                        if self.robots[b].settled
                         or self.robots[b].done
                         or (r.name in self.robots[b].blocked_by and r.name > b)
                     }
@@ -550,12 +624,22 @@ class Supervisor:
                 cands.append((far.x, far.y))
                 score.append(float(shapely.distance(far, rest)))
             best = max(range(len(cands)), key=lambda i: (score[i], -i))
-        if score[best] <= score[0] + 1e-6:
-            return
-        task = Task(-1, "park", (cands[best], cands[best]), (TRANSIT,), 0.0)
         p = r.path
-        for spot in self._transit(p, task):
-            p.add(spot, TRANSIT, None, -1, 1)
+        spots = list(self._obstacles.values())
+        n0 = len(p.points)
+        # The best spots first; a way there that a robot that will not move would block for good
+        # (a corner driven wide beside it) is not taken: it stays, or tries the next best.
+        order = sorted(range(len(cands)), key=lambda i: (-score[i], i))
+        for i in order[:PARK_TRIES]:
+            if score[i] <= score[0] + 1e-6:
+                return
+            task = Task(-1, "park", (cands[i], cands[i]), (TRANSIT,), 0.0)
+            for spot in self._transit(p, task):
+                p.add(spot, TRANSIT, None, -1, 1)
+            if not spots or self._blocked_at(p.points, n0 - 1, spots) is None:
+                p.finish()
+                return
+            p.truncate(n0)
         p.finish()
 
     def _in_convoy(self, r: _Robot) -> bool:
@@ -570,12 +654,13 @@ class Supervisor:
         """Claims that will not move by themselves: robots down, finished or held."""
         for n in names:
             o = self.robots[n]
-            if not (o.down or o.done or o.held_since is not None):
+            if not (o.settled or o.done or o.held_since is not None):
                 return False
         return True
 
-    def _rebuild(self, r: _Robot, g: int, tasks: list[Task]) -> None:
-        """Keep the path up to point g, then the given tasks."""
+    def _rebuild(self, r: _Robot, g: int, tasks: list[Task], as_given: int = 0) -> None:
+        """Keep the path up to point g, then the given tasks (the first `as_given` of them
+        worked the way they are given)."""
         p = r.path
         kept = []
         for t, i0, i1 in r.spans:
@@ -585,8 +670,10 @@ class Supervisor:
                 kept.append((t, i0, g))
         p.truncate(g + 1)
         r.spans = kept
-        for t in tasks:
-            self._append_task(r, t)
+        # A way to a parking spot is cut off with the rest: it parks again when done.
+        r.parked = False
+        for i, t in enumerate(tasks):
+            self._append_task(r, t, as_given=i < as_given)
         p.finish()
 
     def _detour(self, r: _Robot, blockers: set[str]) -> None:
@@ -602,6 +689,74 @@ class Supervisor:
         tail, lost = _cut_tasks(_tail_from(r, g), spots, self._keep_out_m + CUT_EXTRA_M)
         self.dropped_m += lost
         self._rebuild(r, g, tail)
+        self._clear_path(r)
+
+    def _clear_path(self, r: _Robot) -> None:
+        """Make what the robot has not been granted yet a path that robots that will not move
+        never block: its work cut round their spots, and then, while a segment still comes
+        within the clearance of one or a corner it may drive wide within the disc's reach and
+        the separation, the task that segment or corner leads into is left out (`dropped_m`;
+        seen: a 2.6 m piece of headland in a pocket between a stopped robot and the boundary,
+        reachable only through corners the corner planner cannot drive). Without it the robot
+        waited for good, the stall detour giving the same path again."""
+        spots = list(self._obstacles.values())
+        g = max(r.sent - 1, 0)
+        if not spots or self._blocked_at(r.path.points, g, spots) is None:
+            return
+        tail, lost = _cut_tasks(_tail_from(r, g), spots, self._keep_out_m + CUT_EXTRA_M)
+        self.dropped_m += lost
+        self._rebuild(r, g, tail)
+        tries: dict[tuple[int, frozenset[XY]], int] = {}
+        for _ in range(3 * len(r.spans) + 3):
+            k = self._blocked_at(r.path.points, g, spots)
+            if k is None:
+                return
+            p = r.path
+            m = next((i for i, (_, _, i1) in enumerate(r.spans) if i1 > k), None)
+            if m is None:
+                # Past its last task (the way to a parking spot): it stops after its work.
+                last = max((i1 for _, _, i1 in r.spans), default=g)
+                self._rebuild(r, max(g, last), [])
+                continue
+            t, i0, i1 = r.spans[m]
+            # From the end of the task before: the way into this one is what is re-planned.
+            g2 = max(g, r.spans[m - 1][2]) if m > 0 else g
+            rest = _tail_from(r, g2)
+            if i0 < g or not rest:
+                # The task under way: what is left of it goes.
+                self.dropped_m += p.cum[i1] - p.cum[max(i0, g)]
+                self._rebuild(r, g, _tail_from(r, g, skip=m))
+                continue
+            key = (t.id, frozenset((t.points[0], t.points[-1])))
+            n = tries.get(key, 0)
+            tries[key] = n + 1
+            first, others = rest[0], rest[1:]
+            if n == 0 and first.kind == ROW_TASK:
+                # Worked the other way, it is reached by another way.
+                self._rebuild(r, g2, [_reversed(first), *others], as_given=1)
+            elif n <= 1 and others:
+                # After the others: from another task's end.
+                self._rebuild(r, g2, [*others, first])
+            else:
+                self.dropped_m += first.length_m
+                self._rebuild(r, g2, others)
+
+    def _blocked_at(self, pts: Sequence[XY], g: int, spots: Sequence[XY]) -> int | None:
+        """The first point k ≥ g of a path whose segment to k + 1 comes within the clearance of
+        a spot, or whose corner, if the corner planner cannot drive it (claimed with a disc),
+        lies within the disc's reach and the separation of one; None: the path is clear."""
+        prm = self.params
+        reach = SHARP_CORNER_REACH_M + prm.min_separation_m
+        for k in range(g, len(pts) - 1):
+            if any(_seg_dist(pts[k], pts[k + 1], q) < prm.clearance_m for q in spots):
+                return k
+            if (
+                k >= 1
+                and any(math.dist(pts[k], q) < reach for q in spots)
+                and not self._drivable(pts, k)
+            ):
+                return k
+        return None
 
     @property
     def _keep_out_m(self) -> float:
@@ -619,7 +774,11 @@ class Supervisor:
         )
         self.dropped_m += lost
         alive = [r for r in self.robots.values() if not r.down]
-        if not orphans or not alive:
+        if not orphans:
+            for r in alive:
+                self._clear_path(r)
+            return
+        if not alive:
             return
         self.reassigned_rows += sum(1 for t in orphans if t.kind != ARC_TASK)
         cuts = _split_by([t.est_s for t in orphans], len(alive))
@@ -636,6 +795,9 @@ class Supervisor:
             for t in grp:
                 self._append_task(r, t)
             r.path.finish()
+        # Work of the others' own that now passes it is cut round it at once, not after a stall.
+        for r in alive:
+            self._clear_path(r)
 
     # --- figures --------------------------------------------------------------------------
     def holds(self) -> tuple[int, float]:
@@ -643,6 +805,21 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+def _seg_dist(a: XY, b: XY, q: XY) -> float:
+    """Distance from q to the segment a–b."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    ll = dx * dx + dy * dy
+    f = 0.0 if ll <= 0.0 else max(0.0, min(1.0, ((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / ll))
+    return math.hypot(a[0] + f * dx - q[0], a[1] + f * dy - q[1])
+
+
+def _settled(r: _Robot, t_s: float, prm: FleetParams) -> bool:
+    """A robot down for good has come to a standstill (or has nothing granted to brake along,
+    or has been down settle_s)."""
+    since = r.down_since if r.down_since is not None else t_s
+    return abs(r.v) < prm.standing_mps or r.sent == 0 or t_s - since >= prm.settle_s
 
 
 def _follows(prev: Task, task: Task, here: XY) -> bool:
@@ -719,11 +896,40 @@ def _cut_tasks(
                 continue
             pts = tuple((float(x), float(y)) for x, y, *_ in part.coords)
             kinds = tuple(_kind_at(t, line, pts[i], pts[i + 1]) for i in range(len(pts) - 1))
+            pts, kinds = _straightened(pts, kinds)
             est = t.est_s * part.length / max(line.length, 1e-9)
             out.append(Task(t.id, t.kind, pts, kinds, est, t.lane_m, t.along_m))
             kept += part.length
         lost += line.length - kept
     return out, lost
+
+
+def _straightened(
+    pts: tuple[XY, ...], kinds: tuple[str, ...]
+) -> tuple[tuple[XY, ...], tuple[str, ...]]:
+    """A piece of a robot's path as a task again: without the points inside straight runs of one
+    kind (its former hold points). Kept, a piece cut short ended in a stub of a few decimetres,
+    whose corner into the transit leaving it could not be driven, and the disc claimed round
+    that corner reached the stopped robot the cut was made round (a stall on the strip)."""
+    if len(pts) < 3:
+        return pts, kinds
+    out, ks = [pts[0]], []
+    for i in range(1, len(pts)):
+        if i < len(pts) - 1 and kinds[i - 1] == kinds[i] and _straight(out[-1], pts[i], pts[i + 1]):
+            continue
+        out.append(pts[i])
+        ks.append(kinds[i - 1])
+    return tuple(out), tuple(ks)
+
+
+def _straight(a: XY, b: XY, c: XY, tol_m: float = 1e-6) -> bool:
+    """b lies on the segment from a to c."""
+    d = math.dist(a, c)
+    if d <= 0.0:
+        return False
+    cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    along = (b[0] - a[0]) * (c[0] - a[0]) + (b[1] - a[1]) * (c[1] - a[1])
+    return abs(cross) / d <= tol_m and 0.0 < along < d * d
 
 
 def _kind_at(t: Task, line: LineString, a: XY, b: XY) -> str:
@@ -749,21 +955,22 @@ def _loop_points(loop: LineString, a: float, b: float) -> list[XY]:
     return out
 
 
-def _tail_from(r: _Robot, g: int) -> list[Task]:
-    """The work on a robot's path after point g, as tasks (the one under way cut at g)."""
+def _tail_from(r: _Robot, g: int, skip: int = -1) -> list[Task]:
+    """The work on a robot's path after point g, as tasks (the one under way cut at g), but for
+    its task number `skip`."""
     out: list[Task] = []
     p = r.path
-    for t, i0, i1 in r.spans:
-        if i1 <= g:
+    for m, (t, i0, i1) in enumerate(r.spans):
+        if i1 <= g or m == skip:
             continue
         if i0 >= g:
             out.append(t)
             continue
-        pts = tuple(p.points[g : i1 + 1])
+        pts, kinds = _straightened(tuple(p.points[g : i1 + 1]), tuple(p.kinds[g:i1]))
         left = p.cum[i1] - p.cum[g]
         if len(pts) >= 2 and left > 0.5:
             est = t.est_s * left / max(t.length_m, 1e-9)
-            out.append(Task(t.id, t.kind, pts, tuple(p.kinds[g:i1]), est, t.lane_m, t.along_m))
+            out.append(Task(t.id, t.kind, pts, kinds, est, t.lane_m, t.along_m))
     return out
 
 
@@ -778,16 +985,17 @@ def _tail_tasks(r: _Robot, seg: int, pos: XY) -> list[Task]:
         if i0 >= seg + 1:
             out.append(t)
             continue
-        pts = [p.point_at(seg, r.s), *p.points[seg + 1 : i1 + 1]]
-        kinds = p.kinds[seg:i1]
+        pts, kinds = _straightened(
+            (p.point_at(seg, r.s), *p.points[seg + 1 : i1 + 1]), tuple(p.kinds[seg:i1])
+        )
         left = p.cum[i1] - r.s
         if len(pts) >= 2 and left > 1.0:
             out.append(
                 Task(
                     t.id,
                     t.kind,
-                    tuple(pts),
-                    tuple(kinds),
+                    pts,
+                    kinds,
                     t.est_s * left / max(t.length_m, 1e-9),
                     t.lane_m,
                     t.along_m,
