@@ -50,6 +50,10 @@ SHARP_CORNER_REACH_M = 4.5
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
 KEEP_OUT_SIDES = 16
+#: Spots tried for a way out of a cycle of waits, and how far ahead of each other robot its
+#: path is kept clear of the spot (m).
+EVADE_TRIES = 6
+EVADE_AHEAD_M = 40.0
 #: Parking spots tried, best first, for one whose way there no robot that will not move blocks.
 PARK_TRIES = 5
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
@@ -132,6 +136,8 @@ class _Robot:
     holds: int = 0
     hold_time_s: float = 0.0
     blocked_by: set[str] = field(default_factory=set)
+    #: Held in a cycle of waits, it found no way out of the others' way (_evade).
+    no_way_out: bool = False
     parked: bool = False
     #: Path points its held claims have held a disc round (corners it may drive wide), with
     #: the disc's radius (m).
@@ -539,6 +545,13 @@ class Supervisor:
         old = r.sent
         r.sent = h + 1
         blockers = self._conflicts(r.name, self._claim(r), claims)
+        near = next((j for j in range(max(old, 1), h) if p.holdable[j]), None)
+        if blockers and near is not None:
+            # Refused that far, a robot may still go as far as the nearest hold point: a way
+            # out of others' way ends at one (_evade) short of the lookahead.
+            r.sent = near + 1
+            if not self._conflicts(r.name, self._claim(r), claims):
+                h, blockers = near, set()
         if blockers:
             r.sent = old
             r.blocked_by = blockers
@@ -547,17 +560,22 @@ class Supervisor:
                     r.held_since = t_s
                     r.holds += 1
                 elif t_s - r.held_since >= prm.stall_s and self._static(blockers):
-                    # Robots that will not move, and in a mutual wait the robot whose name sorts
-                    # first: the other one (this one) yields, its work cut round it.
+                    # Robots that will not move: its work is cut round them. In a cycle of
+                    # robots each held by the next (two or more), the one whose name sorts last
+                    # leaves the others' way and comes back; only if it finds no way out does
+                    # it yield as before, its work cut round them.
                     permanent = {
-                        b
-                        for b in blockers
-                        if self.robots[b].settled
-                        or self.robots[b].done
-                        or (r.name in self.robots[b].blocked_by and r.name > b)
+                        b for b in blockers if self.robots[b].settled or self.robots[b].done
                     }
+                    cycle = self._wait_cycle(r)
+                    # The robots of the cycle that may still find a way out, last name first.
+                    free = sorted((n for n in cycle if not self.robots[n].no_way_out), reverse=True)
                     if permanent:
                         self._detour(r, permanent)
+                    elif free and r.name == free[0]:
+                        r.no_way_out = not self._evade(r, claims)
+                    elif cycle and not free and r.name == max(cycle):
+                        self._detour(r, blockers & cycle)
                     r.hold_time_s += t_s - r.held_since
                     r.held_since = t_s
             return None
@@ -565,11 +583,109 @@ class Supervisor:
             r.hold_time_s += t_s - r.held_since
             r.held_since = None
         r.blocked_by = set()
+        r.no_way_out = False
         first = not r.started
         r.started = True
         # The route's first waypoint is the robot's own start: the first grant sends it too.
         pts = tuple(p.points[old : h + 1])
         return Command(r.name, pts, auto=first or standing)
+
+    def _wait_cycle(self, r: _Robot) -> set[str]:
+        """The robots held in a cycle of waits with r (each held by the next, back to r), r
+        among them; empty when r is on no such cycle."""
+
+        def held(n: str) -> bool:
+            o = self.robots[n]
+            return o.held_since is not None and not (o.down or o.done)
+
+        def reach(a: str) -> set[str]:
+            seen, todo = {a}, [a]
+            while todo:
+                for b in self.robots[todo.pop()].blocked_by:
+                    if b not in seen and held(b):
+                        seen.add(b)
+                        todo.append(b)
+            return seen
+
+        ahead = reach(r.name) - {r.name}
+        back = {n for n in ahead if r.name in reach(n)}
+        return back | {r.name} if back else set()
+
+    def _evade(self, r: _Robot, claims: Mapping[str, Claim]) -> bool:
+        """Leave the others' way: a transit to a spot clear of where they are and of their next
+        stretch of path, then on with its own work from there. The spot is the nearest of the
+        outer pass's points every piece_m clear of them by the clearance and a margin (else the
+        farthest from them), of the first EVADE_TRIES whose way there is granted now. False:
+        none (the path is left as it was)."""
+        prm = self.params
+        g = r.sent - 1
+        p = r.path
+        ahead: list[BaseGeometry] = [Point(q) for q in self._obstacles.values()]
+        for o in self.robots.values():
+            if o is r or o.down or o.done:
+                continue
+            stop = next(
+                (
+                    j
+                    for j in range(o.seg, len(o.path.points))
+                    if o.path.cum[j] > o.s + EVADE_AHEAD_M
+                ),
+                len(o.path.points) - 1,
+            )
+            pts = [o.pos, *o.path.points[o.seg + 1 : stop + 1]]
+            ahead.append(LineString(pts) if len(pts) >= 2 else Point(pts[0]))
+        if not ahead or not self.plan.headlands:
+            return False
+        rest = shapely.union_all(ahead)
+        ring = LineString(self.plan.headlands[0])
+        k = max(1, int(ring.length / prm.piece_m))
+        cands = [ring.interpolate(ring.length * i / k) for i in range(k)]
+        score = [float(shapely.distance(c, rest)) for c in cands]
+        want = prm.clearance_m + prm.margin_m
+        order = sorted(
+            range(len(cands)),
+            key=lambda i: (
+                score[i] < want,
+                -score[i] if score[i] < want else 0.0,
+                cands[i].distance(Point(r.pos)),
+            ),
+        )
+        tail = _tail_from(r, g)
+        saved = _snapshot(r)
+        self._rebuild(r, g, [])
+        spots = list(self._obstacles.values())
+        n0 = len(p.points)
+        for i in order[:EVADE_TRIES]:
+            c = (float(cands[i].x), float(cands[i].y))
+            if math.dist(c, p.end) < prm.piece_m:
+                continue
+            for q in self._transit(p, Task(-1, "evade", (c, c), (TRANSIT,), 0.0)):
+                p.add(q, TRANSIT, None, -1, 1)
+            p.finish()
+            r.sent = len(p.points)
+            ok = not self._conflicts(r.name, self._claim(r), claims) and (
+                not spots or self._blocked_at(p.points, g, spots) is None
+            )
+            r.sent = g + 1
+            if ok:
+                # On with its work from there, the next row either way; not if robots that will
+                # not move would block the way back for good.
+                n1 = len(p.points)
+                flips = [tail]
+                if tail and tail[0].kind == ROW_TASK:
+                    flips.append([_reversed(tail[0]), *tail[1:]])
+                for k, way in enumerate(flips):
+                    spans = list(r.spans)
+                    for j, t in enumerate(way):
+                        self._append_task(r, t, as_given=k > 0 and j == 0)
+                    p.finish()
+                    if not spots or self._blocked_at(p.points, g, spots) is None:
+                        return True
+                    p.truncate(n1)
+                    r.spans = spans
+            p.truncate(n0)
+        _restore(r, saved)
+        return False
 
     def _park(self, r: _Robot) -> None:
         """A robot whose work is done leaves the others' way: to the spot (its own rows'
@@ -805,6 +921,30 @@ class Supervisor:
             sum(r.holds for r in self.robots.values()),
             sum(r.hold_time_s for r in self.robots.values()),
         )
+
+
+_Snapshot = tuple[list[list[object]], list[tuple[Task, int, int]], bool]
+
+
+def _snapshot(r: _Robot) -> _Snapshot:
+    p = r.path
+    lists: list[list[object]] = [
+        list(p.points),
+        list(p.kinds),
+        list(p.lanes),
+        list(p.task),
+        list(p.phase),
+        list(p.holdable),
+        list(p.cum),
+    ]
+    return lists, list(r.spans), r.parked
+
+
+def _restore(r: _Robot, snap: _Snapshot) -> None:
+    lists, spans, parked = snap
+    p = r.path
+    p.points, p.kinds, p.lanes, p.task, p.phase, p.holdable, p.cum = (list(x) for x in lists)  # type: ignore[assignment]
+    r.spans, r.parked = list(spans), parked
 
 
 def _seg_dist(a: XY, b: XY, q: XY) -> float:
