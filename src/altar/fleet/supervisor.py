@@ -368,10 +368,13 @@ class Supervisor:
         here = way[-1]
         spots = list(self._obstacles.values())
         ring = (self._keep_out_m + 0.1) / math.cos(math.pi / KEEP_OUT_SIDES) + 0.01
-        if not any(math.dist(here, q) < ring for q in spots):
+        outside = float(self.plan.field.distance(Point(here)))
+        if outside <= 0.0 and not any(math.dist(here, q) < ring for q in spots):
             return None
         if self._space.safe.contains(Point(here)):
             return None
+        # From outside (parked there, then given work again): back in across the boundary.
+        area = self.plan.field.buffer(outside + 0.05) if outside > 0.0 else self.plan.field
         prev = way[-2] if len(way) >= 2 else None
         h0 = 0.0 if prev is None else math.atan2(here[1] - prev[1], here[0] - prev[0])
         leg0 = math.inf if prev is None else math.dist(prev, here)
@@ -394,7 +397,7 @@ class Supervisor:
                     continue
                 if not self._space.safe.contains(Point(q)):
                     continue
-                if not self.plan.field.contains(LineString([here, q])):
+                if not area.contains(LineString([here, q])):
                     continue
                 best = key
         return None if best is None else best[2]
@@ -406,8 +409,9 @@ class Supervisor:
 
     @property
     def finished(self) -> bool:
-        """Every robot that is not down has driven all of its work."""
-        return all(r.done or r.down for r in self.robots.values())
+        """Every robot that is not down has driven all of its work (a robot down is counted
+        once it stands and its work has been handed to the others)."""
+        return all(r.done or r.settled for r in self.robots.values())
 
     @property
     def stuck(self) -> bool:
@@ -438,6 +442,13 @@ class Supervisor:
                 # came within the clearance of where it stood (the Iowa part-1 stall).
                 r.settled = True
                 self._reassign(r)
+        # A robot yielded to, or parked and sent elsewhere, moves again: no longer an obstacle.
+        stale = [n for n in self._obstacles if not (self.robots[n].down or self.robots[n].done)]
+        stale = [n for n in stale if self.robots[n].held_since is None]
+        if stale:
+            for n in stale:
+                del self._obstacles[n]
+            self._space = self._make_space()
         for r in self.robots.values():
             if r.done and not r.parked:
                 self._park(r)
@@ -570,6 +581,9 @@ class Supervisor:
                     cycle = self._wait_cycle(r)
                     # The robots of the cycle that may still find a way out, last name first.
                     free = sorted((n for n in cycle if not self.robots[n].no_way_out), reverse=True)
+                    # A robot done and parked in the way is sent elsewhere first (it parked
+                    # before this one's path came by it); only if it stays is work cut round it.
+                    permanent -= {b for b in permanent if self._repark(self.robots[b])}
                     if permanent:
                         self._detour(r, permanent)
                     elif free and r.name == free[0]:
@@ -686,6 +700,15 @@ class Supervisor:
             p.truncate(n0)
         _restore(r, saved)
         return False
+
+    def _repark(self, r: _Robot) -> bool:
+        """A robot done, standing: parked again if a better spot than where it stands is found
+        (True: it has a way there)."""
+        if not r.done or r.down:
+            return False
+        n0 = len(r.path.points)
+        self._park(r)
+        return len(r.path.points) > n0
 
     def _park(self, r: _Robot) -> None:
         """A robot whose work is done leaves the others' way: to the spot (its own rows'
