@@ -22,6 +22,7 @@ How robots are kept apart (a multi-AGV traffic manager's zone reservation, on pa
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -50,6 +51,8 @@ SHARP_CORNER_REACH_M = 4.5
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
 KEEP_OUT_SIDES = 16
+#: A robot this near the end of the segment it is on has left it (m).
+ROW_LEFT_M = 0.3
 #: Spots tried for a way out of a cycle of waits, and how far ahead of each other robot its
 #: path is kept clear of the spot (m).
 EVADE_TRIES = 6
@@ -478,7 +481,11 @@ class Supervisor:
         # A robot just stopped by a failsafe still brakes along its path: its claim stays.
         end = r.sent - 1
         pts = [r.pos, p.point_at(r.seg, r.s), *p.points[r.seg + 1 : end + 1]]
-        lanes = [ln for ln in p.lanes[r.seg : end] if ln is not None]
+        # A robot at the end of the segment it is on (a row's end, where it leaves by a transit)
+        # no longer works that row: its lane is not held. Held, two robots standing at the ends
+        # of neighbouring rows' pieces each waited for the other for good.
+        first = r.seg + 1 if p.cum[min(r.seg + 1, end)] - r.s < ROW_LEFT_M else r.seg
+        lanes = [ln for ln in p.lanes[first:end] if ln is not None]
         uniq = [pts[0]]
         for q in pts[1:]:
             if math.dist(q, uniq[-1]) > 1e-9:
@@ -946,28 +953,16 @@ class Supervisor:
         )
 
 
-_Snapshot = tuple[list[list[object]], list[tuple[Task, int, int]], bool]
+_Snapshot = tuple[RobotPath, list[tuple[Task, int, int]], bool]
 
 
 def _snapshot(r: _Robot) -> _Snapshot:
-    p = r.path
-    lists: list[list[object]] = [
-        list(p.points),
-        list(p.kinds),
-        list(p.lanes),
-        list(p.task),
-        list(p.phase),
-        list(p.holdable),
-        list(p.cum),
-    ]
-    return lists, list(r.spans), r.parked
+    return copy.deepcopy(r.path), list(r.spans), r.parked
 
 
 def _restore(r: _Robot, snap: _Snapshot) -> None:
-    lists, spans, parked = snap
-    p = r.path
-    p.points, p.kinds, p.lanes, p.task, p.phase, p.holdable, p.cum = (list(x) for x in lists)  # type: ignore[assignment]
-    r.spans, r.parked = list(spans), parked
+    r.path, spans, r.parked = snap
+    r.spans = list(spans)
 
 
 def _seg_dist(a: XY, b: XY, q: XY) -> float:
