@@ -51,6 +51,10 @@ SHARP_CORNER_REACH_M = 4.5
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
 KEEP_OUT_SIDES = 16
+#: A task that ends in a dead end beside a robot that will not move is cut back this much at a
+#: time (two corner legs, m), at most MAX_TRIMS times for one path.
+TRIM_M = 4.4
+MAX_TRIMS = 6
 #: A robot this near the end of the segment it is on has left it (m).
 ROW_LEFT_M = 0.3
 #: Spots tried for a way out of a cycle of waits, and how far ahead of each other robot its
@@ -358,7 +362,35 @@ class Supervisor:
         if out is not None:
             b.points = [b.points[-1], out]
         pts = cell_transit(self._space, b, a0, into, self.needs)
-        return pts if out is None else [out, *pts]
+        pts = pts if out is None else [out, *pts]
+        spots = list(self._obstacles.values())
+        if not spots or len(b.points) < 2:
+            return pts
+        # Near a robot that will not move, the planner's choice (fewest undrivable corners, then
+        # the shortest) may put its undrivable corner where the disc claimed round it reaches
+        # that robot: the way would be blocked for good. A square step off to either side first
+        # (as the planner's own, but judged by that) may leave a corner free of it.
+        prev, here = b.points[-2], b.points[-1]
+        after = (
+            a0[0] + into[0] * 2.0 * self.needs.min_leg_m,
+            a0[1] + into[1] * 2.0 * self.needs.min_leg_m,
+        )
+        if self._blocked_at([prev, here, *pts, after], 1, spots) is None:
+            return pts
+        d = math.dist(prev, here)
+        ux, uy = ((here[0] - prev[0]) / d, (here[1] - prev[1]) / d) if d > 0 else (1.0, 0.0)
+        for f in (1.0, 1.5, 2.0):
+            for side in (1.0, -1.0):
+                step = f * self.needs.min_leg_m
+                q = (here[0] - side * uy * step, here[1] + side * ux * step)
+                if not self._space.clear(here, q):
+                    continue
+                b2 = RouteBuilder()
+                b2.points, b2.kinds = [here, q], [TRANSIT]
+                alt = [q, *cell_transit(self._space, b2, a0, into, self.needs)]
+                if self._blocked_at([prev, here, *alt, after], 1, spots) is None:
+                    return alt
+        return pts
 
     def _escape(self, way: Sequence[XY]) -> XY | None:
         """A first leg out of the keep-out round a robot that will not move, for a transit from
@@ -853,7 +885,8 @@ class Supervisor:
         self.dropped_m += lost
         self._rebuild(r, g, tail)
         tries: dict[tuple[int, frozenset[XY]], int] = {}
-        for _ in range(3 * len(r.spans) + 3):
+        trims = 0
+        for _ in range(3 * len(r.spans) + 3 + MAX_TRIMS):
             k = self._blocked_at(r.path.points, g, spots)
             if k is None:
                 return
@@ -883,6 +916,22 @@ class Supervisor:
             elif n <= 1 and others:
                 # After the others: from another task's end.
                 self._rebuild(r, g2, [*others, first])
+            elif (
+                m > 0
+                and r.spans[m - 1][2] <= k < i0
+                and r.spans[m - 1][2] > g
+                and trims < MAX_TRIMS
+            ):
+                # Whatever comes next, the way out of the task before is blocked: it ends beside
+                # a spot (worked towards it, into a dead end: every way out turns back, or turns
+                # within the disc's reach of it). That task ends earlier, where a way out can
+                # turn (seen: a whole row left out behind a row piece ending so).
+                trims += 1
+                g3 = max(g, r.spans[m - 1][1])
+                head, *after = _tail_from(r, g3)
+                short = _trimmed(head, TRIM_M)
+                self.dropped_m += head.length_m - (short.length_m if short is not None else 0.0)
+                self._rebuild(r, g3, [short, *after] if short is not None else after, 1)
             else:
                 self.dropped_m += first.length_m
                 self._rebuild(r, g2, others)
@@ -1060,6 +1109,30 @@ def _cut_tasks(
             kept += part.length
         lost += line.length - kept
     return out, lost
+
+
+def _trimmed(t: Task, cut_m: float) -> Task | None:
+    """The task without its last cut_m metres (None: less than 1 m would be left)."""
+    line = LineString(t.points)
+    keep = line.length - cut_m
+    if keep < 1.0:
+        return None
+    pts: list[XY] = [t.points[0]]
+    kinds: list[str] = []
+    acc = 0.0
+    for i in range(len(t.points) - 1):
+        a, b = t.points[i], t.points[i + 1]
+        d = math.dist(a, b)
+        if acc + d >= keep:
+            f = (keep - acc) / d if d > 0 else 0.0
+            pts.append((a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f))
+            kinds.append(t.kinds[i])
+            break
+        pts.append(b)
+        kinds.append(t.kinds[i])
+        acc += d
+    est = t.est_s * keep / max(line.length, 1e-9)
+    return Task(t.id, t.kind, tuple(pts), tuple(kinds), est, t.lane_m, t.along_m)
 
 
 def _straightened(
