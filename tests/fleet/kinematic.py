@@ -41,16 +41,22 @@ def run_team(
     dt: float = 0.2,
     fail: dict[str, float] | None = None,
     limit_s: float = 20_000.0,
+    coast_s: float = 0.0,
 ) -> dict[str, object]:
+    """`fail`: robots stopped for good at the given times; reported down from then on, they
+    drive on along their route for `coast_s` first (a failsafe's braking, a link lost)."""
     robots = {n: IdealRobot(s, speed_mps) for n, s in zip(names, starts, strict=True)}
     fail = fail or {}
     t = 0.0
     min_sep = math.inf
     while t < limit_s:
         for n, when in fail.items():
-            if t >= when:
+            if t >= when + coast_s:
                 robots[n].down = True
-        states = {n: RobotState(r.pos[0], r.pos[1], r.v, r.down) for n, r in robots.items()}
+        states = {
+            n: RobotState(r.pos[0], r.pos[1], r.v, r.down or t >= fail.get(n, math.inf))
+            for n, r in robots.items()
+        }
         for c in sup.step(t, states):
             r = robots[c.robot]
             r.route += list(c.append)

@@ -51,21 +51,31 @@ def _rows_left_m(sup: Supervisor, res: dict[str, Any], spot: XY | None, radius_m
 XY = tuple[float, float]
 
 
-def _run(n: int, fail: dict[str, float] | None) -> tuple[Supervisor, dict[str, Any]]:
+def _run(
+    n: int, fail: dict[str, float] | None, coast_s: float = 0.0
+) -> tuple[Supervisor, dict[str, Any]]:
     names = [f"r{k + 1}" for k in range(n)]
     sup = Supervisor(PLAN, names, ROBUROC4)
     starts = [sup.default_start(k) for k in range(n)]
-    return sup, run_team(sup, names, starts, fail=fail, limit_s=LIMIT_S)
+    return sup, run_team(sup, names, starts, fail=fail, limit_s=LIMIT_S, coast_s=coast_s)
 
 
 @st.composite
-def _failures(draw: st.DrawFn) -> tuple[int, int, float]:
+def _failures(draw: st.DrawFn) -> tuple[int, int, float, float]:
     n = draw(st.integers(2, 4))
-    return n, draw(st.integers(0, n - 1)), draw(st.floats(1.0, 300.0))
+    # Reported down at once, or while it still rolls on 1.2 m (a failsafe's braking, as the
+    # bench's Iowa run: work cut round where it was reported came within the clearance of where
+    # it stood).
+    return (
+        n,
+        draw(st.integers(0, n - 1)),
+        draw(st.floats(1.0, 300.0)),
+        draw(st.sampled_from([0.0, 0.6])),
+    )
 
 
 @settings(
-    max_examples=45,
+    max_examples=50,
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow],
@@ -74,16 +84,18 @@ def _failures(draw: st.DrawFn) -> tuple[int, int, float]:
 # The stalls of docs/fleet.md (r2 of three at 30, 60, 75 s; a 2.6 m piece of headland in a pocket
 # at 30 s) and those found on the way (120 s: a piece's lane held for the whole row; 21.8 s: the
 # convoy's approach through the stopped robot).
-@example(case=(3, 1, 30.0))
-@example(case=(3, 1, 60.0))
-@example(case=(3, 1, 75.0))
-@example(case=(3, 1, 120.0))
-@example(case=(3, 1, 21.8))
-@example(case=(4, 3, 146.0))
-def test_the_others_finish_the_strip_whenever_one_robot_stops(case: tuple[int, int, float]) -> None:
-    n, who, at_s = case
+@example(case=(3, 1, 30.0, 0.0))
+@example(case=(3, 1, 60.0, 0.0))
+@example(case=(3, 1, 75.0, 0.0))
+@example(case=(3, 1, 120.0, 0.0))
+@example(case=(3, 1, 21.8, 0.0))
+@example(case=(4, 3, 146.0, 0.0))
+def test_the_others_finish_the_strip_whenever_one_robot_stops(
+    case: tuple[int, int, float, float],
+) -> None:
+    n, who, at_s, coast_s = case
     name = f"r{who + 1}"
-    sup, res = _run(n, {name: at_s})
+    sup, res = _run(n, {name: at_s}, coast_s)
     assert res["finished"], {k: sorted(r.blocked_by) for k, r in sup.robots.items()}
     assert res["min_sep"] >= sup.params.min_separation_m
     # No contact: bodies whose centres are farther apart than twice the body's reach cannot touch.

@@ -715,27 +715,27 @@ class Supervisor:
             for q in self._transit(p, Task(-1, "evade", (c, c), (TRANSIT,), 0.0)):
                 p.add(q, TRANSIT, None, -1, 1)
             p.finish()
-            r.sent = len(p.points)
-            ok = not self._conflicts(r.name, self._claim(r), claims) and (
-                not spots or self._blocked_at(p.points, g, spots) is None
-            )
-            r.sent = g + 1
-            if ok:
-                # On with its work from there, the next row either way; not if robots that will
-                # not move would block the way back for good.
-                n1 = len(p.points)
-                flips = [tail]
-                if tail and tail[0].kind == ROW_TASK:
-                    flips.append([_reversed(tail[0]), *tail[1:]])
-                for k, way in enumerate(flips):
-                    spans = list(r.spans)
-                    for j, t in enumerate(way):
-                        self._append_task(r, t, as_given=k > 0 and j == 0)
-                    p.finish()
-                    if not spots or self._blocked_at(p.points, g, spots) is None:
-                        return True
-                    p.truncate(n1)
-                    r.spans = spans
+            n1 = len(p.points)
+            # On with its work from there, the next row either way; not if robots that will not
+            # move would block the way back for good. The way there is checked with the way on
+            # appended: the corner at the spot is claimed by what follows it.
+            flips = [tail]
+            if tail and tail[0].kind == ROW_TASK:
+                flips.append([_reversed(tail[0]), *tail[1:]])
+            for k, way in enumerate(flips):
+                spans = list(r.spans)
+                for j, t in enumerate(way):
+                    self._append_task(r, t, as_given=k > 0 and j == 0)
+                p.finish()
+                r.sent = n1
+                ok = not self._conflicts(r.name, self._claim(r), claims) and (
+                    not spots or self._blocked_at(p.points, g, spots) is None
+                )
+                r.sent = g + 1
+                if ok:
+                    return True
+                p.truncate(n1)
+                r.spans = spans
             p.truncate(n0)
         _restore(r, saved)
         return False
@@ -886,6 +886,9 @@ class Supervisor:
         self._rebuild(r, g, tail)
         tries: dict[tuple[int, frozenset[XY]], int] = {}
         trims = 0
+        # A task ending this near a spot (or as far as it was trimmed) has its way out's first
+        # corners within the reach of a disc round them.
+        cut_m = SHARP_CORNER_REACH_M + self.params.min_separation_m
         for _ in range(3 * len(r.spans) + 3 + MAX_TRIMS):
             k = self._blocked_at(r.path.points, g, spots)
             if k is None:
@@ -910,8 +913,9 @@ class Supervisor:
             n = tries.get(key, 0)
             tries[key] = n + 1
             first, others = rest[0], rest[1:]
-            if n == 0 and first.kind == ROW_TASK:
-                # Worked the other way, it is reached by another way.
+            if n == 0:
+                # Worked the other way, it is reached by another way (a piece of headland too:
+                # away from the convoy, the claims keep robots apart whichever way it goes).
                 self._rebuild(r, g2, [_reversed(first), *others], as_given=1)
             elif n <= 1 and others:
                 # After the others: from another task's end.
@@ -921,6 +925,8 @@ class Supervisor:
                 and r.spans[m - 1][2] <= k < i0
                 and r.spans[m - 1][2] > g
                 and trims < MAX_TRIMS
+                and min(math.dist(p.points[r.spans[m - 1][2]], q) for q in spots)
+                < cut_m + trims * TRIM_M
             ):
                 # Whatever comes next, the way out of the task before is blocked: it ends beside
                 # a spot (worked towards it, into a dead end: every way out turns back, or turns
