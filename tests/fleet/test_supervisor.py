@@ -152,6 +152,12 @@ def test_a_transit_round_a_stopped_robot_has_only_drivable_corners() -> None:
 def test_params_are_checked() -> None:
     with pytest.raises(ValueError, match="min_separation_m"):
         FleetParams(min_separation_m=0.0)
+    with pytest.raises(ValueError, match="settle_s"):
+        FleetParams(settle_s=math.nan)
+    with pytest.raises(ValueError, match="trim_m"):
+        FleetParams(trim_m=-1.0)
+    with pytest.raises(ValueError, match="max_trims"):
+        FleetParams(max_trims=-1)
     with pytest.raises(ValueError, match="names"):
         Supervisor(_plan(), ["a", "a"], ROBUROC4)
 

@@ -51,16 +51,8 @@ SHARP_CORNER_REACH_M = 4.5
 #: with 1.4 m legs at the default clearance, all drivable; its corners (0.07 m further out than
 #: its sides) lie inside the cut round the robot (CUT_EXTRA_M).
 KEEP_OUT_SIDES = 16
-#: A task that ends in a dead end beside a robot that will not move is cut back this much at a
-#: time (two corner legs, m), at most MAX_TRIMS times for one path.
-TRIM_M = 4.4
-MAX_TRIMS = 6
-#: A robot this near the end of the segment it is on has left it (m).
-ROW_LEFT_M = 0.3
-#: Spots tried for a way out of a cycle of waits, and how far ahead of each other robot its
-#: path is kept clear of the spot (m).
+#: Spots tried for a way out of a cycle of waits (_evade).
 EVADE_TRIES = 6
-EVADE_AHEAD_M = 40.0
 #: Parking spots tried, best first, for one whose way there no robot that will not move blocks.
 PARK_TRIES = 5
 #: Work is cut this much beyond the keep-out round a robot that will not move, so the cut ends lie
@@ -86,14 +78,37 @@ class FleetParams:
     #: A robot down this long stands for good, whatever speed it reports (s): an estimate's
     #: speed may never fall below standing_mps, and a lost link is taken to coast 6 s.
     settle_s: float = 10.0
+    #: A robot this near the end of the segment it is on has left it: it no longer holds that
+    #: row's lane (m).
+    row_left_m: float = 0.3
+    #: A way out of a cycle of waits keeps clear of this much of each other robot's path ahead
+    #: of it (m).
+    evade_ahead_m: float = 40.0
+    #: A task ending in a dead end beside a robot that will not move is cut back this much at a
+    #: time (two corner legs, m), at most max_trims times for one path.
+    trim_m: float = 4.4
+    max_trims: int = 6
 
     def __post_init__(self) -> None:
-        for name in ("min_separation_m", "lookahead_m", "piece_m", "stall_s", "settle_s"):
+        for name in (
+            "min_separation_m",
+            "lookahead_m",
+            "piece_m",
+            "stall_s",
+            "settle_s",
+            "row_left_m",
+            "evade_ahead_m",
+            "trim_m",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
         if not (math.isfinite(self.margin_m) and self.margin_m >= 0.0):
             raise ValueError(f"margin_m must be ≥ 0, got {self.margin_m!r}")
+        if isinstance(self.max_trims, bool) or not (
+            isinstance(self.max_trims, int) and self.max_trims >= 0
+        ):
+            raise ValueError(f"max_trims must be an integer ≥ 0, got {self.max_trims!r}")
 
     @property
     def clearance_m(self) -> float:
@@ -516,7 +531,7 @@ class Supervisor:
         # A robot at the end of the segment it is on (a row's end, where it leaves by a transit)
         # no longer works that row: its lane is not held. Held, two robots standing at the ends
         # of neighbouring rows' pieces each waited for the other for good.
-        first = r.seg + 1 if p.cum[min(r.seg + 1, end)] - r.s < ROW_LEFT_M else r.seg
+        first = r.seg + 1 if p.cum[min(r.seg + 1, end)] - r.s < self.params.row_left_m else r.seg
         lanes = [ln for ln in p.lanes[first:end] if ln is not None]
         uniq = [pts[0]]
         for q in pts[1:]:
@@ -681,7 +696,7 @@ class Supervisor:
                 (
                     j
                     for j in range(o.seg, len(o.path.points))
-                    if o.path.cum[j] > o.s + EVADE_AHEAD_M
+                    if o.path.cum[j] > o.s + prm.evade_ahead_m
                 ),
                 len(o.path.points) - 1,
             )
@@ -889,7 +904,7 @@ class Supervisor:
         # A task ending this near a spot (or as far as it was trimmed) has its way out's first
         # corners within the reach of a disc round them.
         cut_m = SHARP_CORNER_REACH_M + self.params.min_separation_m
-        for _ in range(3 * len(r.spans) + 3 + MAX_TRIMS):
+        for _ in range(3 * len(r.spans) + 3 + self.params.max_trims):
             k = self._blocked_at(r.path.points, g, spots)
             if k is None:
                 return
@@ -924,9 +939,9 @@ class Supervisor:
                 m > 0
                 and r.spans[m - 1][2] <= k < i0
                 and r.spans[m - 1][2] > g
-                and trims < MAX_TRIMS
+                and trims < self.params.max_trims
                 and min(math.dist(p.points[r.spans[m - 1][2]], q) for q in spots)
-                < cut_m + trims * TRIM_M
+                < cut_m + trims * self.params.trim_m
             ):
                 # Whatever comes next, the way out of the task before is blocked: it ends beside
                 # a spot (worked towards it, into a dead end: every way out turns back, or turns
@@ -935,7 +950,7 @@ class Supervisor:
                 trims += 1
                 g3 = max(g, r.spans[m - 1][1])
                 head, *after = _tail_from(r, g3)
-                short = _trimmed(head, TRIM_M)
+                short = _trimmed(head, self.params.trim_m)
                 self.dropped_m += head.length_m - (short.length_m if short is not None else 0.0)
                 self._rebuild(r, g3, [short, *after] if short is not None else after, 1)
             else:
