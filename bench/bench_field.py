@@ -6,11 +6,14 @@ the same field planned at the angle auto chose, interleaved with it (ratio of th
 the angle search costs).
 Driving: the 80 m × 24 m strip with a 1.5 m implement under seed-route-field's
 disturbances, every controller: coverage, overlap, body outside, crop trodden, field time against
-the planner's estimate (ratio = simulated / estimated).
+the planner's estimate (ratio = simulated / estimated). Then the real parcels (and the L) driven
+whole by the default law under the same disturbances at the widths the targets cover (about
+15 minutes on 2 cores): coverage ≥ 99.5 %, body outside ≤ 0.01 m², overlap ≤ 2 pp.
 """
 
 from __future__ import annotations
 
+import re
 import statistics
 import time
 from pathlib import Path
@@ -131,44 +134,85 @@ def plan_coverage() -> None:
     )
 
 
-def driving() -> None:
+#: The figures of a driven field, after the row's labels.
+DRIVE_COLUMNS = (
+    "coverage %",
+    "overlap pp",
+    "outside m²",
+    "trodden m²",
+    "field time s",
+    "planned s",
+    "ratio sim/plan",
+)
+
+
+def _drive(path: Path, controller: str) -> tuple[float, ...]:
+    """One scenario with [field] driven by one law: the DRIVE_COLUMNS figures."""
     from altar.fieldwork.simfield import field_report
     from altar.sim.metrics import score
     from altar.sim.run import simulate
     from altar.sim.scenario import load_scenario
 
-    sc = load_scenario(DATA / "strip-field.toml")
-    rows = []
-    for ctl in CONTROLLERS:
-        res = simulate(sc, ctl, record_aims=False)
-        scoring = score(res.trajectory, sc.waypoints, sc.duration_limit_s)
-        f, _ = field_report(sc.field_run, res.trajectory, scoring)
-        sim_t = f["work_time_s"] + f["turn_time_s"]
-        est_t = f["planned"]["work_time_s"] + f["planned"]["turn_time_s"]
-        rows.append(
-            (
-                ctl,
-                100.0 * f["coverage_ratio"],
-                f["overlap_pp"],
-                f["outside_m2"],
-                f["crop_trodden_m2"],
-                sim_t,
-                est_t,
-                sim_t / est_t,
-            )
-        )
+    sc = load_scenario(path)
+    res = simulate(sc, controller, record_aims=False)
+    scoring = score(res.trajectory, sc.waypoints, sc.duration_limit_s)
+    f, _ = field_report(sc.field_run, res.trajectory, scoring)
+    sim_t = f["work_time_s"] + f["turn_time_s"]
+    est_t = f["planned"]["work_time_s"] + f["planned"]["turn_time_s"]
+    return (
+        100.0 * f["coverage_ratio"],
+        f["overlap_pp"],
+        f["outside_m2"],
+        f["crop_trodden_m2"],
+        sim_t,
+        est_t,
+        sim_t / est_t,
+    )
+
+
+def driving() -> None:
+    rows = [(ctl, *_drive(DATA / "strip-field.toml", ctl)) for ctl in CONTROLLERS]
     print_table(
         "driving the 80 m x 24 m strip, 1.5 m implement, seed-route-field disturbances",
-        (
-            "controller",
-            "coverage %",
-            "overlap pp",
-            "outside m²",
-            "trodden m²",
-            "field time s",
-            "planned s",
-            "ratio sim/plan",
-        ),
+        ("controller", *DRIVE_COLUMNS),
+        rows,
+    )
+
+
+#: (field, part, width m) driven whole by the default law.
+PARCEL_RUNS = [
+    ("ee_field_130.wkt", None, 1.0),
+    ("ee_field_130.wkt", None, 1.5),
+    ("ee_field_130.wkt", None, 3.0),
+    ("l_shape.geojson", None, 1.0),
+    ("l_shape.geojson", None, 1.5),
+    ("l_shape.geojson", None, 3.0),
+    ("us_iowa_two_cells.geojson", 1, 12.0),
+    ("us_iowa_two_cells.geojson", 2, 12.0),
+]
+
+
+def driving_parcels() -> None:
+    import tempfile
+
+    # The strip's scenario (its disturbances) with the parcel's [field].
+    template = (DATA / "strip-field.toml").read_text()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, part, width in PARCEL_RUNS:
+            field = f'file = "{DATA / name}"\nwidth_m = {width}\nangle_deg = "auto"\n'
+            if part is not None:
+                field += f"part = {part}\n"
+            text = re.sub(r"(?ms)^\[field\]\n.*?(?=^\[)", f"[field]\n{field}\n", template)
+            text = re.sub(r"(?m)^duration_limit_s = .*$", "duration_limit_s = 40000", text)
+            path = Path(tmp) / "parcel.toml"
+            path.write_text(text)
+            label = name if part is None else f"{name} part {part}"
+            rows.append((label, width, *_drive(path, "default")))
+            print(f"  {label} at {width:g} m driven", flush=True)
+    print_table(
+        "the parcels driven whole, default law, seed-route-field disturbances",
+        ("field", "width m", *DRIVE_COLUMNS),
         rows,
     )
 
@@ -179,6 +223,8 @@ def main() -> None:
     plan_coverage()
     print()
     driving()
+    print()
+    driving_parcels()
 
 
 if __name__ == "__main__":

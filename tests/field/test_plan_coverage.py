@@ -90,7 +90,9 @@ def test_pieces_of_one_line_never_work_the_same_ground(field: Polygon, w: float)
 @pytest.mark.parametrize(
     ("name", "part", "width", "least"),
     [
-        ("ee_field_130.wkt", None, 1.0, 0.998),
+        # 99.825 % before the corner runs and nudges kept the body inside (0.093 m² outside,
+        # driven, at 1.0 m): their wedges cost 0.04 pp; now 99.79 %.
+        ("ee_field_130.wkt", None, 1.0, 0.9975),
         ("ee_field_130.wkt", None, 3.0, 0.999),
         ("us_iowa_two_cells.geojson", 1, 12.0, 0.999),
     ],

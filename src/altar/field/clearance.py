@@ -12,6 +12,12 @@ the length the turn takes, then ramp back to where they were over RAMP_M, corner
 degrees. A leg too short for its ramp moves whole, its far end sliding along the leg after it.
 The unworked ground this leaves is a wedge a decimetre wide at each such corner instead of a
 sliver round the whole field. A move that would leave a corner near it undrivable is not made.
+
+Where that refuses the corners of a curved stretch (legs of 1-2 m between corners of 10-40°,
+round holes and bumps: no room for ramps), the run of them moves whole, every leg shifted by the
+run's largest move, ramping back only at its two ends; and a corner still too near after that
+moves alone (`_nudged`). On the Estonian parcel at 1.0 m the body's footprint outside the
+boundary, driven, went 0.093 -> 0.061 m² with the runs and to 0.000 with the nudges.
 """
 
 from __future__ import annotations
@@ -53,6 +59,10 @@ class Move:
     dx: float
     dy: float
     hold_m: float
+    #: The hold on the leg before / after when it differs (a run of corners moved together
+    #: keeps its legs inside the run moved whole).
+    before_m: float | None = None
+    after_m: float | None = None
 
 
 NONE = Move(0.0, 0.0, 0.0)
@@ -189,15 +199,17 @@ def _leg(a: XY, b: XY, ma: Move, mb: Move) -> list[XY]:
     """Interior points of leg a→b: each moved end's move holds over its hold length, then ramps
     to nothing over RAMP_M; where the two meet on a short leg the larger wins."""
     length = math.dist(a, b)
+    ha = ma.after_m if ma.after_m is not None else ma.hold_m
+    hb = mb.before_m if mb.before_m is not None else mb.hold_m
     marks: set[float] = set()
-    if ma is not NONE and ma.hold_m > 0.0:
-        marks |= {ma.hold_m, ma.hold_m + RAMP_M}
-    if mb is not NONE and mb.hold_m > 0.0:
-        marks |= {length - mb.hold_m, length - mb.hold_m - RAMP_M}
+    if ma is not NONE and ha > 0.0:
+        marks |= {ha, ha + RAMP_M}
+    if mb is not NONE and hb > 0.0:
+        marks |= {length - hb, length - hb - RAMP_M}
     out = []
     for s in sorted(x for x in marks if 0.0 < x < length):
-        wa = _weight(s, ma.hold_m) if ma.hold_m > 0.0 else 0.0
-        wb = _weight(length - s, mb.hold_m) if mb.hold_m > 0.0 else 0.0
+        wa = _weight(s, ha) if ha > 0.0 else 0.0
+        wb = _weight(length - s, hb) if hb > 0.0 else 0.0
         ea = wa * math.hypot(ma.dx, ma.dy)
         eb = wb * math.hypot(mb.dx, mb.dy)
         p = _along(a, b, s)
@@ -256,10 +268,152 @@ def keep_corners_in(
             for j in range(lo, hi):
                 if local[j - lo] is not NONE:
                     moves[j] = local[j - lo]
+    for first, last in _refused_runs(proposed, moves):
+        run = _offset_run(points, kinds, first, last, proposed, field)
+        if run is not None:
+            lo, hi = max(0, run[0][0] - 3), min(len(points), run[-1][0] + 4)
+            local = [NONE] * (hi - lo)
+            for j, m in run:
+                local[j - lo] = m
+            moved, _ = _polyline(points[lo:hi], local)
+            before = misfits(needs, list(points[lo:hi]))
+            if misfits(needs, moved) <= before and _inside(field, moved):
+                for j, m in run:
+                    moves[j] = m
     if all(m is NONE for m in moves):
-        return list(points), list(kinds)
-    pts, legs = _polyline(points, moves)
-    return _drop_collinear(pts, [kinds[j] for j in legs])
+        pts, out_kinds = list(points), list(kinds)
+    else:
+        moved_pts, legs = _polyline(points, moves)
+        pts, out_kinds = _drop_collinear(moved_pts, [kinds[j] for j in legs])
+    return _nudged(pts, out_kinds, field, sweeps, needs, hold_extra_m)
+
+
+#: A nudged vertex moves at most this far (m), and by at most this multiple of its deficit.
+NUDGE_MAX_M = 0.3
+NUDGE_GAIN_MAX = 2.5
+
+
+def _nudged(
+    points: list[XY],
+    kinds: list[str],
+    field: Polygon,
+    sweeps: CornerSweeps,
+    needs: TurnNeeds,
+    hold_extra_m: float,
+) -> tuple[list[XY], list[str]]:
+    """Corners still too near the boundary (their moves were refused: a curved stretch of short
+    legs has no room for ramps) move alone: the vertex goes away from the boundary by enough
+    that its legs have moved by the deficit where the turn is driven (a tangent length from it),
+    if no corner near it becomes undrivable. A leg longer than twice the hold and a ramp keeps
+    its line beyond them (a point is added there): tilted whole, a 39 m leg left 2.6 m²
+    unworked."""
+    pts, out_kinds = list(points), list(kinds)
+    wanted = corner_moves(pts, out_kinds, field, sweeps, needs, hold_extra_m)
+    # From the end, so a point added after a corner leaves the ones before it where they were.
+    for i in range(len(wanted) - 2, 0, -1):
+        m = wanted[i]
+        if m is NONE or m.hold_m == 0.0:
+            continue
+        keep = m.hold_m + RAMP_M
+        # (Only where the rest of the leg is no shorter: a stub would be an undrivable corner.)
+        far = 2.0 * keep
+        before = _along(pts[i], pts[i - 1], keep) if math.dist(pts[i - 1], pts[i]) > far else None
+        after = _along(pts[i], pts[i + 1], keep) if math.dist(pts[i], pts[i + 1]) > far else None
+        a = before if before is not None else pts[i - 1]
+        c = after if after is not None else pts[i + 1]
+        turn = _turn(a, pts[i], c)
+        leg = min(math.dist(a, pts[i]), math.dist(pts[i], c))
+        gain = min(NUDGE_GAIN_MAX, 1.0 / max(1e-3, 1.0 - sweeps.tangent_at(turn) / leg))
+        size = math.hypot(m.dx, m.dy)
+        scale = min(gain, NUDGE_MAX_M / size) if size > 0.0 else 0.0
+        cand = (pts[i][0] + m.dx * scale, pts[i][1] + m.dy * scale)
+        lo, hi = max(0, i - 2), min(len(pts), i + 3)
+        window = pts[lo:hi]
+        moved = [*pts[lo:i], *([before] if before else []), cand]
+        moved += [*([after] if after else []), *pts[i + 1 : hi]]
+        if misfits(needs, moved) <= misfits(needs, window) and field.contains(Point(cand)):
+            pts[i] = cand
+            if after is not None:
+                pts.insert(i + 1, after)
+                out_kinds.insert(i, out_kinds[i])
+            if before is not None:
+                pts.insert(i, before)
+                out_kinds.insert(i - 1, out_kinds[i - 1])
+    return pts, out_kinds
+
+
+#: Refused corners this few points apart form one run.
+RUN_GAP = 2
+#: A run never grows past this many corners (a whole ring would be the pass moved in).
+MAX_RUN = 40
+
+
+def _refused_runs(proposed: Sequence[Move], moves: Sequence[Move]) -> list[tuple[int, int]]:
+    """Runs of corners whose own moves were refused (their ramps would leave a leg too short for
+    a corner: curved stretches of 1-2 m legs)."""
+    idx = [i for i, m in enumerate(proposed) if m.hold_m > 0.0 and moves[i] is NONE]
+    out: list[tuple[int, int]] = []
+    for i in idx:
+        if out and i - out[-1][1] <= RUN_GAP + 1:
+            out[-1] = (out[-1][0], i)
+        else:
+            out.append((i, i))
+    return out
+
+
+def _offset_run(
+    points: Sequence[XY],
+    kinds: Sequence[str],
+    first: int,
+    last: int,
+    proposed: Sequence[Move],
+    field: Polygon,
+) -> list[tuple[int, Move]] | None:
+    """A refused run moved whole: grown along the pass to legs long enough to ramp on, every
+    leg in it shifted by the run's largest move towards the field (its corners keep their
+    angles and legs), ramping back only on the two legs at its ends."""
+    hold = max(proposed[i].hold_m for i in range(first, last + 1))
+    need = hold + RAMP_M + MIN_WAYPOINT_GAP_M
+    a, b = first, last
+    n = len(points)
+    while a > 1 and kinds[a - 1] == HEADLAND and math.dist(points[a - 1], points[a]) < need:
+        a -= 1
+    while b < n - 2 and kinds[b] == HEADLAND and math.dist(points[b], points[b + 1]) < need:
+        b += 1
+    if a < 1 or b > n - 2 or b - a > MAX_RUN:
+        return None
+    if math.dist(points[a - 1], points[a]) < need or math.dist(points[b], points[b + 1]) < need:
+        return None
+    delta = max(
+        math.hypot(proposed[i].dx, proposed[i].dy)
+        for i in range(first, last + 1)
+        if proposed[i].hold_m > 0.0
+    )
+    # Which side of the travel the field lies (one ring: the same side all along the run).
+    tx, ty = _unit(points[a], points[a + 1])
+    mid = ((points[a][0] + points[a + 1][0]) / 2.0, (points[a][1] + points[a + 1][1]) / 2.0)
+    edge = field.boundary
+    left = Point(mid[0] - 0.05 * ty, mid[1] + 0.05 * tx).distance(edge)
+    right = Point(mid[0] + 0.05 * ty, mid[1] - 0.05 * tx).distance(edge)
+    sign = 1.0 if left > right else -1.0
+    out = []
+    for j in range(a, b + 1):
+        u1 = _unit(points[j - 1], points[j])
+        u2 = _unit(points[j], points[j + 1])
+        n1 = (-u1[1] * sign, u1[0] * sign)
+        n2 = (-u2[1] * sign, u2[0] * sign)
+        k = 1.0 + n1[0] * n2[0] + n1[1] * n2[1]
+        if k < 0.3:
+            return None
+        move = Move(
+            delta * (n1[0] + n2[0]) / k,
+            delta * (n1[1] + n2[1]) / k,
+            hold,
+            before_m=hold if j == a else 1e9,
+            after_m=hold if j == b else 1e9,
+        )
+        out.append((j, move))
+    return out
 
 
 def _inside(field: Polygon, pts: list[XY]) -> bool:

@@ -156,7 +156,8 @@ def _plan_with(
             f"{needs.min_leg_m:g} m for this vehicle (r.3: no spin turns); use --pattern "
             f"{pattern_name('skip', k_fit)} or a wider implement"
         )
-    space = TransitSpace(field, needs.body_reach_m, needs.body_half_width_m)
+    # Transits keep the body inside with r.1's tracking error allowed for, as the first pass does.
+    space = TransitSpace(field, needs.body_reach_m, needs.body_half_width_m + TRACKING_MARGIN_M)
     c, s = math.cos(phi), math.sin(phi)
 
     def world(x: float, y: float) -> XY:

@@ -12,6 +12,8 @@ from shapely.prepared import prep
 
 from altar.field.rows import rings_xy
 from altar.field.turns import TurnNeeds, corner_fits
+from altar.planning.route import RouteParams
+from altar.planning.segments import change_segment_distance, next_angle
 
 XY = tuple[float, float]
 
@@ -151,8 +153,8 @@ def cell_transit(
     as the turn sharpens), so where there is room the transit first steps off the row, square,
     towards the target, and arrives the same way: a step square to the new row, then its start.
     Of the candidates (steps of 1, 1.5 and 2 legs, either side, and the plain shortest inside
-    path) the one with the fewest corners the corner planner cannot drive wins, then the
-    shortest.
+    path) the one with the fewest corners the corner planner cannot drive wins, then (when all
+    its corners are drivable) one that ends no row's work early, then the shortest.
     """
     here = b.here
     prev = b.points[-2] if len(b.points) >= 2 else None
@@ -165,15 +167,19 @@ def cell_transit(
     ux, uy = ux / n, uy / n
     after = (start[0] + into[0] * 2.0 * leg, start[1] + into[1] * 2.0 * leg)
 
-    def score(pts: list[XY]) -> tuple[int, float]:
+    def score(pts: list[XY]) -> tuple[int, bool, float]:
         full = [prev, here, *pts, after]
         length = sum(math.dist(a, c) for a, c in zip([here, *pts], pts, strict=False))
-        return misfits(needs, full), length
+        bad = misfits(needs, full)
+        # Work lost counts only between drivable candidates: an undrivable corner is a loop,
+        # and the shortest such transit loops least.
+        lost = bad == 0 and work_lost_m(prev, here, pts[0], needs) > LOST_WORK_TOL_M
+        return bad, lost, length
 
     best = direct
     best_key = score(direct)
     for step in (leg, 1.5 * leg, 2.0 * leg):
-        if best_key[0] == 0:
+        if best_key[:2] == (0, False):
             break
         for s1 in (1.0, -1.0):
             out = (here[0] - s1 * uy * step, here[1] + s1 * ux * step)
@@ -192,6 +198,24 @@ def cell_transit(
                 if key < best_key:
                     best, best_key = pts, key
     return best
+
+
+#: Work a transit may end early (m of row) before a step-off is preferred.
+LOST_WORK_TOL_M = 0.05
+
+
+def work_lost_m(prev: XY, here: XY, nxt: XY, needs: TurnNeeds) -> float:
+    """How much of the row prev→here goes unworked when the route turns to nxt at its end: the
+    vehicle belongs to the next segment from the change-segment distance before the corner
+    (simulation.md), and past 90° that is more than the row's overrun."""
+    rp = RouteParams()
+    change = change_segment_distance(
+        next_angle(prev, here, nxt),
+        math.dist(prev, here),
+        rp.turn_radius_m,
+        rp.min_change_distance_m,
+    )
+    return max(0.0, change - needs.overrun_m)
 
 
 def turn_inside(space: TransitSpace, legs: list[XY]) -> bool:
