@@ -8,7 +8,7 @@ Driving: the 80 m × 24 m strip with a 1.5 m implement under seed-route-field's
 disturbances, every controller: coverage, overlap, body outside, crop trodden, field time against
 the planner's estimate (ratio = simulated / estimated). Then the real parcels (and the L) driven
 whole by the default law under the same disturbances at the widths the targets cover (about
-15 minutes on 2 cores): coverage ≥ 99.5 %, body outside ≤ 0.01 m², overlap ≤ 2 pp.
+17 minutes on 2 cores): coverage ≥ 99.5 %, body outside ≤ 0.01 m², overlap ≤ 2 pp.
 """
 
 from __future__ import annotations
