@@ -21,15 +21,10 @@ from altar.field.space import (
 )
 from altar.field.turns import TRACKING_MARGIN_M, corner_sweeps, turn_needs
 from altar.fieldwork.files import read_field
+from altar.planning.segments import turn_angle
 from altar.vehicle.params import ROBUROC4
 
 DATA = Path(__file__).parent / "data"
-
-
-def _turn(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
-    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
-    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
-    return math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
 
 
 def _short_corners(plan: FieldPlan) -> list[float]:
@@ -40,7 +35,7 @@ def _short_corners(plan: FieldPlan) -> list[float]:
     pts = plan.waypoints
     out = []
     for i in range(1, len(pts) - 1):
-        t = _turn(pts[i - 1], pts[i], pts[i + 1])
+        t = turn_angle(pts[i - 1], pts[i], pts[i + 1])
         if abs(t) < MIN_TURN_RAD:
             continue
         hold = sweeps.tangent_at(t) + ROBUROC4.length_m / 2.0

@@ -32,6 +32,7 @@ from shapely.ops import nearest_points
 
 from altar.field.space import HEADLAND, MIN_WAYPOINT_GAP_M, TRANSIT, misfits
 from altar.field.turns import TRACKING_MARGIN_M, CornerSweeps, TurnNeeds, corner_room_m
+from altar.planning.segments import turn_angle
 
 XY = tuple[float, float]
 
@@ -70,12 +71,6 @@ NONE = Move(0.0, 0.0, 0.0)
 
 def _movable(before: str, after: str) -> bool:
     return before in MOVABLE and after in MOVABLE and HEADLAND in (before, after)
-
-
-def _turn(a: XY, b: XY, c: XY) -> float:
-    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
-    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
-    return math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
 
 
 def _along(a: XY, b: XY, s: float) -> XY:
@@ -132,7 +127,7 @@ def corner_moves(
         a, v, c = points[i - 1], points[i], points[i + 1]
         if math.dist(a, v) < 1e-9 or math.dist(v, c) < 1e-9:
             continue
-        turn = _turn(a, v, c)
+        turn = turn_angle(a, v, c)
         if abs(turn) < MIN_TURN_RAD:
             continue
         hold = _hold_m(sweeps, needs, turn, hold_extra_m)
@@ -321,7 +316,7 @@ def _nudged(
         after = _along(pts[i], pts[i + 1], keep) if math.dist(pts[i], pts[i + 1]) > far else None
         a = before if before is not None else pts[i - 1]
         c = after if after is not None else pts[i + 1]
-        turn = _turn(a, pts[i], c)
+        turn = turn_angle(a, pts[i], c)
         leg = min(math.dist(a, pts[i]), math.dist(pts[i], c))
         gain = min(NUDGE_GAIN_MAX, 1.0 / max(1e-3, 1.0 - sweeps.tangent_at(turn) / leg))
         size = math.hypot(m.dx, m.dy)
@@ -424,7 +419,7 @@ def _drop_collinear(pts: list[XY], kinds: list[str]) -> tuple[list[XY], list[str
     """Points where the path goes straight on, between legs of one kind, are dropped."""
     out_p, out_k = [pts[0]], []
     for i in range(1, len(pts) - 1):
-        if kinds[i - 1] == kinds[i] and abs(_turn(out_p[-1], pts[i], pts[i + 1])) < 1e-4:
+        if kinds[i - 1] == kinds[i] and abs(turn_angle(out_p[-1], pts[i], pts[i + 1])) < 1e-4:
             continue
         out_p.append(pts[i])
         out_k.append(kinds[i - 1])

@@ -21,6 +21,7 @@ from altar.field.space import (
     misfits,
 )
 from altar.field.turns import TRACKING_MARGIN_M, TurnNeeds, corner_room_array, corner_room_m
+from altar.planning.segments import turn_angle
 
 #: Headland rings drop vertices while the ring moves less than this (m): a boundary's many small
 #: vertices make many short legs with corners the law cannot plan. Well within the corner
@@ -129,9 +130,7 @@ def _drivable(needs: TurnNeeds, a: XY, b: XY, c: XY) -> bool:
 
 def _roomy(needs: TurnNeeds, a: XY, b: XY, c: XY) -> bool:
     """A corner a cut makes: drivable with TIP_CUT_ROOM_MARGIN to spare."""
-    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
-    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
-    turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+    turn = turn_angle(a, b, c)
     room = 0.5 * min(math.dist(a, b), math.dist(b, c))
     return room >= TIP_CUT_ROOM_MARGIN * corner_room_m(needs, turn) - 1e-9
 
@@ -320,9 +319,7 @@ def ring_points(
         at = coords[kb % n_legs + 1]
         came = coords[kb % n_legs]
         goes = coords[(kb + 1) % n_legs + 1]
-        h1 = math.atan2(at[1] - came[1], at[0] - came[0])
-        h2 = math.atan2(goes[1] - at[1], goes[0] - at[0])
-        turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+        turn = turn_angle(came, at, goes)
         min_tail_m = max(min_tail_m, 2.0 * corner_room_m(needs, turn))
     if end - before < min_tail_m:
         end = min(before + min_tail_m, after - 1e-3) if after - before > min_tail_m else before

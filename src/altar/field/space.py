@@ -13,7 +13,7 @@ from shapely.prepared import prep
 from altar.field.rows import rings_xy
 from altar.field.turns import TurnNeeds, corner_fits
 from altar.planning.route import RouteParams
-from altar.planning.segments import change_segment_distance, next_angle
+from altar.planning.segments import change_segment_distance, next_angle, turn_angle
 
 XY = tuple[float, float]
 
@@ -136,10 +136,7 @@ def misfits(needs: TurnNeeds, points: list[XY]) -> int:
     half of its shorter leg)."""
     bad = 0
     for a, b, c in zip(points, points[1:], points[2:], strict=False):
-        h1 = math.atan2(b[1] - a[1], b[0] - a[0])
-        h2 = math.atan2(c[1] - b[1], c[0] - b[0])
-        turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
-        if not corner_fits(needs, turn, 0.5 * min(math.dist(a, b), math.dist(b, c))):
+        if not corner_fits(needs, turn_angle(a, b, c), 0.5 * min(math.dist(a, b), math.dist(b, c))):
             bad += 1
     return bad
 

@@ -120,13 +120,10 @@ class RobotPath:
         last = len(self.points) - 2
         end = seg_hint + 4 if upto is None else max(upto, seg_hint)
         for k in range(max(0, seg_hint), min(last, end) + 1):
-            (ax, ay), (bx, by) = self.points[k], self.points[k + 1]
-            dx, dy = bx - ax, by - ay
-            ll = dx * dx + dy * dy
-            f = 0.0 if ll <= 0 else max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / ll))
-            d = math.hypot(ax + f * dx - p[0], ay + f * dy - p[1])
+            a, b = self.points[k], self.points[k + 1]
+            f, d = segment_projection(a, b, p)
             if d < best[0] - 1e-9:
-                best = (d, k, self.cum[k] + f * math.sqrt(ll))
+                best = (d, k, self.cum[k] + f * math.sqrt((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2))
         return best[1], best[2]
 
     def point_at(self, seg: int, s: float) -> XY:
@@ -134,6 +131,14 @@ class RobotPath:
         length = self.cum[min(seg + 1, len(self.cum) - 1)] - self.cum[seg]
         f = 0.0 if length <= 0 else max(0.0, min(1.0, (s - self.cum[seg]) / length))
         return (a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f)
+
+
+def segment_projection(a: XY, b: XY, q: XY) -> tuple[float, float]:
+    """Where q projects onto the segment a–b (0 at a, 1 at b, clamped) and its distance from it."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    ll = dx * dx + dy * dy
+    f = 0.0 if ll <= 0 else max(0.0, min(1.0, ((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / ll))
+    return f, math.hypot(a[0] + f * dx - q[0], a[1] + f * dy - q[1])
 
 
 #: Smallest gap kept between consecutive waypoints (m), above the route's 0.1 m merge distance.

@@ -34,8 +34,9 @@ from shapely.geometry.base import BaseGeometry
 from altar.field.plan import FieldPlan
 from altar.field.space import TRANSIT, RouteBuilder, TransitSpace, cell_transit
 from altar.field.turns import TurnNeeds, corner_fits, turn_needs
-from altar.fleet.path import RobotPath
+from altar.fleet.path import RobotPath, segment_projection
 from altar.fleet.work import ARC_TASK, ROW_TASK, FleetWork, Task, _split_by, split_work
+from altar.planning.segments import turn_angle
 from altar.vehicle.params import VehicleParams
 
 XY = tuple[float, float]
@@ -443,7 +444,7 @@ class Supervisor:
                 room = 0.5 * min(leg0, length) + 0.02
                 if prev is not None and not corner_fits(self.needs, abs(turn), room):
                     continue
-                if any(_seg_dist(here, q, c) < self._keep_out_m for c in spots):
+                if any(segment_projection(here, q, c)[1] < self._keep_out_m for c in spots):
                     continue
                 if not self._space.safe.contains(Point(q)):
                     continue
@@ -964,7 +965,7 @@ class Supervisor:
         prm = self.params
         reach = SHARP_CORNER_REACH_M + prm.min_separation_m
         for k in range(g, len(pts) - 1):
-            if any(_seg_dist(pts[k], pts[k + 1], q) < prm.clearance_m for q in spots):
+            if any(segment_projection(pts[k], pts[k + 1], q)[1] < prm.clearance_m for q in spots):
                 return k
             if (
                 k >= 1
@@ -1035,14 +1036,6 @@ def _restore(r: _Robot, snap: _Snapshot) -> None:
     r.spans = list(spans)
 
 
-def _seg_dist(a: XY, b: XY, q: XY) -> float:
-    """Distance from q to the segment a–b."""
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    ll = dx * dx + dy * dy
-    f = 0.0 if ll <= 0.0 else max(0.0, min(1.0, ((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / ll))
-    return math.hypot(a[0] + f * dx - q[0], a[1] + f * dy - q[1])
-
-
 def _settled(r: _Robot, t_s: float, prm: FleetParams) -> bool:
     """A robot down for good has come to a standstill (or has nothing granted to brake along,
     or has been down settle_s)."""
@@ -1079,10 +1072,7 @@ def _reversed(t: Task) -> Task:
 
 def _turn_deg(points: Sequence[XY], j: int) -> float:
     """How far the path turns at point j (deg)."""
-    a, b, c = points[j - 1], points[j], points[j + 1]
-    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
-    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
-    return abs(math.degrees(math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))))
+    return abs(math.degrees(turn_angle(points[j - 1], points[j], points[j + 1])))
 
 
 def _on_line(q: XY, a: XY, b: XY, tol_m: float = 0.05) -> bool:

@@ -24,12 +24,16 @@ EFFECTIVE_RADIUS_M = effective_radius_m(ROBUROC4)
 MIN_CHANGE_DISTANCE_M = 0.055
 
 
-def next_angle(a: Point, b: Point, c: Point) -> float:
-    """Angle at b between segments a→b and b→c (rad): π = straight on, 0 = turn right back."""
+def turn_angle(a: Point, b: Point, c: Point) -> float:
+    """How far the path a→b→c turns at b (rad, in (−π, π], positive to the left)."""
     h1 = math.atan2(b[1] - a[1], b[0] - a[0])
     h2 = math.atan2(c[1] - b[1], c[0] - b[0])
-    turn = math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
-    return math.pi - abs(turn)
+    return math.atan2(math.sin(h2 - h1), math.cos(h2 - h1))
+
+
+def next_angle(a: Point, b: Point, c: Point) -> float:
+    """Angle at b between segments a→b and b→c (rad): π = straight on, 0 = turn right back."""
+    return math.pi - abs(turn_angle(a, b, c))
 
 
 def change_segment_distance(
